@@ -93,11 +93,12 @@ void App::start_mag(uint32_t now_us) {
   mag_flags_ = kMagAbsent;
   if (mag_ok_) return;
   Text t;
+  t.str_P(PSTR("ak8963: "));
   if (e == SensorError::kWrongId) {
-    t.str_P(PSTR("ak8963: wrong WIA, expected 0x48"));
+    t.str_P(PSTR("wrong WIA, expected 0x48"));
     set_fault(Fault::kAkWia, now_us);
   } else {
-    t.str_P(PSTR("ak8963: no answer at ")).hex(0x0C).str_P(PSTR(" (bypass on?)"));
+    t.str_P(PSTR("no answer at ")).hex(0x0C).str_P(PSTR(" (bypass on?)"));
     set_fault(Fault::kAkNack, now_us);
   }
   say(now_us, t);
@@ -109,24 +110,27 @@ void App::start_sensors(uint32_t now_us) {
   if (e != SensorError::kNone) {
     state_ = State::kMpuFailed;
     Text t;
+    t.str_P(PSTR("mpu9250: "));
+    Fault f;
     switch (e) {
       case SensorError::kNack:
-        t.str_P(PSTR("mpu9250: no answer at ")).hex(mpu_.address());
-        set_fault(Fault::kMpuNack, now_us);
+        t.str_P(PSTR("no answer at ")).hex(mpu_.address());
+        f = Fault::kMpuNack;
         break;
       case SensorError::kWrongId:
-        t.str_P(PSTR("mpu9250: WHO_AM_I ")).hex(mpu_.who_am_i()).str_P(PSTR(", expected 0x71 or 0x73"));
-        set_fault(Fault::kMpuWhoAmI, now_us);
+        t.str_P(PSTR("WHO_AM_I ")).hex(mpu_.who_am_i()).str_P(PSTR(", expected 0x71 or 0x73"));
+        f = Fault::kMpuWhoAmI;
         break;
       case SensorError::kVerify:
-        t.str_P(PSTR("mpu9250: configuration read-back differs"));
-        set_fault(Fault::kVerify, now_us);
+        t.str_P(PSTR("configuration read-back differs"));
+        f = Fault::kVerify;
         break;
       default:
-        t.str_P(PSTR("mpu9250: bus error during configuration"));
-        set_fault(Fault::kBusTimeout, now_us);
+        t.str_P(PSTR("bus error during configuration"));
+        f = Fault::kBusTimeout;
         break;
     }
+    set_fault(f, now_us);
     say(now_us, t);
     return;
   }
@@ -148,16 +152,16 @@ void App::start_sensors(uint32_t now_us) {
 
 void App::on_bus_error(BusResult r, uint32_t now_us) {
   Text t;
+  Fault f = Fault::kBusTimeout;
   if (r == BusResult::kTimeout) {
     t.str_P(PSTR("i2c: transfer timed out; bus recovered"));
-    set_fault(Fault::kBusTimeout, now_us);
   } else if (r == BusResult::kNackAddress) {
     t.str_P(PSTR("mpu9250: stopped answering"));
-    set_fault(Fault::kMpuNack, now_us);
+    f = Fault::kMpuNack;
   } else {
     t.str_P(PSTR("i2c: bus error"));
-    set_fault(Fault::kBusTimeout, now_us);
   }
+  set_fault(f, now_us);
   say(now_us, t);
 }
 
@@ -218,12 +222,13 @@ void App::on_drdy_timeout(uint32_t now_us) {
     reset = (e == SensorError::kVerify);
   }
   Text t;
+  t.str_P(PSTR("mpu9250: "));
   if (reset) {
-    t.str_P(PSTR("mpu9250: found reset; reconfiguring"));
+    t.str_P(PSTR("found reset; reconfiguring"));
     set_fault(Fault::kSensorReset, now_us);
     reset_since_status_ = true;
   } else {
-    t.str_P(PSTR("mpu9250: data-ready stopped; reconfiguring"));
+    t.str_P(PSTR("data-ready stopped; reconfiguring"));
     set_fault(Fault::kDrdyTimeout, now_us);
   }
   say(now_us, t);
@@ -268,18 +273,30 @@ void App::apply_filter_settings() {
   calibration_prepare(settings_.cal, settings_.gyro_fs, settings_.accel_fs, &cal_counts_);
 }
 
+// Chip axes to body axes in place (docs/frames.md, core/axes.h). Out of line: fuse() does
+// it three times.
+__attribute__((noinline)) static void to_body(int16_t v[3]) {
+  const Vec3i16 b = chip_to_body(Vec3i16{v[0], v[1], v[2]});
+  v[1] = b.y;
+  v[2] = b.z;
+}
+
 void App::fuse(uint32_t t_us, const Mpu9250Sample& s, bool raw_due) {
   // Chip-axis counts -> calibrated -> body axes (docs/frames.md), then one filter update.
-  int16_t accel[3] = {s.accel[0], s.accel[1], s.accel[2]};
-  int16_t gyro[3] = {s.gyro[0], s.gyro[1], s.gyro[2]};
+  ImuRaw in;
+  for (uint8_t i = 0; i < 3; ++i) {
+    in.accel[i] = s.accel[i];
+    in.gyro[i] = s.gyro[i];
+  }
   const Vec3i16 ak = {mag_.field[0], mag_.field[1], mag_.field[2]};
   const Vec3i16 mc = ak8963_to_chip(ak8963_adjust(ak, ak_.asa()));
-  int16_t mag[3] = {mc.x, mc.y, mc.z};
-  calibration_apply(settings_.cal, cal_counts_, accel, gyro, mag);
-  const Vec3i16 a = chip_to_body(Vec3i16{accel[0], accel[1], accel[2]});
-  const Vec3i16 g = chip_to_body(Vec3i16{gyro[0], gyro[1], gyro[2]});
-  const Vec3i16 m = chip_to_body(Vec3i16{mag[0], mag[1], mag[2]});
-  ImuRaw in = {{g.x, g.y, g.z}, {a.x, a.y, a.z}, {m.x, m.y, m.z}, false};
+  in.mag[0] = mc.x;
+  in.mag[1] = mc.y;
+  in.mag[2] = mc.z;
+  calibration_apply(settings_.cal, cal_counts_, in.accel, in.gyro, in.mag);
+  to_body(in.gyro);
+  to_body(in.accel);
+  to_body(in.mag);
   in.mag_valid = settings_.mode_9dof && mag_ok_ && !(mag_flags_ & (kMagHofl | kMagAbsent));
   const uint32_t dt_us = fused_once_ ? t_us - last_fused_us_ : 0;
   last_fused_us_ = t_us;

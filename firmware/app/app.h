@@ -44,52 +44,52 @@ class App {
   void answer(const CommandResult& r);
   void refuse_line(const char* why_P);
 
+  // App lives once, in static storage (main.cpp), so every member without an initializer
+  // starts at zero. The small, often used members come first: within 64 bytes of `this`
+  // the AVR reaches them with a two-byte ldd/std, further away each access costs a pointer
+  // adjustment (about 300 bytes of flash in all).
+  State state_;  // kStarting
+  bool mag_ok_;
+  Fault fault_;  // kNone
+  uint8_t mag_flags_ = kMagAbsent;
+  uint8_t mag_every_ = 1;
+  uint8_t mag_count_;
+  uint8_t check_every_ = 10;
+  uint8_t check_count_;
+  uint8_t raw_count_;
+  uint8_t att_count_;
+  bool fused_once_;
+  bool settings_from_eeprom_;
+  uint8_t line_len_;
+  bool line_overflow_;
+  bool line_broken_;
+  bool reconfigure_pending_;
+  bool reset_since_status_;  // sticky since the previous STATUS
+  uint16_t reconfigs_;
+  uint16_t rx_overflows_seen_;
+  uint16_t recoveries_at_status_;  // sticky since the previous STATUS
+
+  uint32_t handled_drdy_;
+  uint32_t last_sample_us_;
+  uint32_t last_status_us_;
+  uint32_t last_retry_us_;
+  uint32_t last_mag_retry_us_;
+  uint32_t busy_us_;
+  uint32_t drdy_timeout_us_ = 100000;
+  uint32_t last_fused_us_;
+  uint32_t dropped_;
+  uint32_t dropped_at_status_;  // sticky since the previous STATUS
+
   Settings settings_;
   Mpu9250Config mpu_config_;
-  bool settings_from_eeprom_ = false;
-  char line_[kMaxCommandLine];
-  uint8_t line_len_ = 0;
-  bool line_overflow_ = false;
-  bool line_broken_ = false;
-  bool reconfigure_pending_ = false;
-  uint16_t rx_overflows_seen_ = 0;
+  Ak8963Sample mag_;
+  CalibrationCounts cal_counts_;
   hal::Twi twi_;
   Mpu9250 mpu_;
   Ak8963 ak_;
   Telemetry tm_;
-
-  State state_ = State::kStarting;
-  bool mag_ok_ = false;
-  Fault fault_ = Fault::kNone;
-
-  uint32_t handled_drdy_ = 0;
-  uint32_t last_sample_us_ = 0;
-  uint32_t last_status_us_ = 0;
-  uint32_t last_retry_us_ = 0;
-  uint32_t last_mag_retry_us_ = 0;
-  uint32_t busy_us_ = 0;
-  uint32_t drdy_timeout_us_ = 100000;
-
-  uint32_t dropped_ = 0;
-  uint16_t reconfigs_ = 0;
-  uint8_t mag_every_ = 1;
-  uint8_t mag_count_ = 0;
-  uint8_t check_every_ = 10;
-  uint8_t check_count_ = 0;
-  uint8_t mag_flags_ = kMagAbsent;
-  Ak8963Sample mag_ = {};
-
+  char line_[kMaxCommandLine];
   AhrsFx ahrs_;
-  CalibrationCounts cal_counts_;
-  uint32_t last_fused_us_ = 0;
-  bool fused_once_ = false;
-  uint8_t raw_count_ = 0;
-  uint8_t att_count_ = 0;
-
-  // Sticky since the previous STATUS.
-  uint32_t dropped_at_status_ = 0;
-  uint16_t recoveries_at_status_ = 0;
-  bool reset_since_status_ = false;
 };
 
 }  // namespace fx

@@ -39,11 +39,11 @@ void Telemetry::text_sample(const int32_t* ypr_deg_q16, const Mpu9250Sample* s,
     t.str_P(PSTR(",roll:")).centi(c[2]);
   }
   if (s) {
-    static const char kNames[9][3] = {"ax", "ay", "az", "gx", "gy", "gz", "mx", "my", "mz"};
+    static const char kNames[] PROGMEM = "ax\0ay\0az\0gx\0gy\0gz\0mx\0my\0mz";
     for (uint8_t i = 0; i < 9; ++i) {
       const int16_t v = i < 3 ? s->accel[i] : i < 6 ? s->gyro[i - 3] : m.field[i - 6];
       if (i || ypr_deg_q16) t.chr(',');
-      t.str(kNames[i]).chr(':').dec(v);
+      t.str_P(kNames + 3 * i).chr(':').dec(v);
     }
   }
   if (t.size()) line(t);
@@ -115,8 +115,7 @@ void Telemetry::config(uint32_t t_us, const ConfigReport& r) {
 void Telemetry::text(uint32_t t_us, const uint8_t* s, uint8_t n) {
   if (text_mode_) {
     Text t;
-    t.str_P(PSTR("# "));
-    for (uint8_t i = 0; i < n; ++i) t.chr(static_cast<char>(s[i]));
+    t.str_P(PSTR("# ")).bytes(s, n);
     line(t);
     return;
   }
@@ -132,8 +131,7 @@ namespace fx {
 void Telemetry::reply(uint32_t t_us, bool ok, const uint8_t* s, uint8_t n) {
   if (text_mode_) {
     Text t;
-    for (uint8_t i = 0; i < n; ++i) t.chr(static_cast<char>(s[i]));
-    line(t);
+    line(t.bytes(s, n));
     return;
   }
   FrameBuilder& f = begin(kMsgReply, t_us);

@@ -1,51 +1,44 @@
-// A tiny line builder for TEXT messages: strings and hex bytes, no printf (printf would cost
+// A tiny line builder for TEXT messages: strings, hex bytes and decimals, no printf (printf would cost
 // the Uno about 1.5 KB of flash). Fixed strings come from flash (PSTR), not the Uno's 2 KB RAM.
 #pragma once
 #include <avr/pgmspace.h>
 #include <stdint.h>
 
+#include "core/command.h"
+
 namespace fx {
 
 class Text {
  public:
-  Text& str(const char* s) {
-    while (*s && n_ < kMax) buf_[n_++] = static_cast<uint8_t>(*s++);
-    return *this;
-  }
   Text& str_P(const char* pgm) {
     char c;
     while ((c = static_cast<char>(pgm_read_byte(pgm++))) && n_ < kMax) buf_[n_++] = c;
     return *this;
   }
   Text& hex(uint8_t v) {
-    static const char kDigits[] = "0123456789abcdef";
-    const char h[] = {'0', 'x', kDigits[v >> 4], kDigits[v & 0x0F], 0};
-    return str(h);
-  }
-  Text& dec(int32_t v) {
-    char d[11];
-    uint8_t k = 0;
-    uint32_t u = v < 0 ? 0u - static_cast<uint32_t>(v) : static_cast<uint32_t>(v);
-    if (v < 0) str("-");
-    do {
-      d[k++] = static_cast<char>('0' + u % 10);
-      u /= 10;
-    } while (u);
-    while (k && n_ < kMax) buf_[n_++] = static_cast<uint8_t>(d[--k]);
+    chr('0').chr('x');
+    for (uint8_t i = 0; i < 2; ++i, v = static_cast<uint8_t>(v << 4)) {
+      const uint8_t d = v >> 4;
+      chr(static_cast<char>(d < 10 ? '0' + d : 'a' - 10 + d));
+    }
     return *this;
   }
+  Text& dec(int32_t v) { return fixed(v, 0); }
   // value / 100 with two decimals: angles in 0.01 deg.
-  Text& centi(int32_t v) {
-    if (v < 0) {
-      str("-");
-      v = -v;
-    }
-    dec(v / 100);
-    const char f[] = {'.', static_cast<char>('0' + (v / 10) % 10), static_cast<char>('0' + v % 10), 0};
-    return str(f);
-  }
+  Text& centi(int32_t v) { return fixed(v, 2); }
   Text& chr(char c) {
     if (n_ < kMax) buf_[n_++] = static_cast<uint8_t>(c);
+    return *this;
+  }
+  Text& bytes(const uint8_t* s, uint8_t n) {
+    for (uint8_t i = 0; i < n; ++i) chr(static_cast<char>(s[i]));
+    return *this;
+  }
+  // value / 10^decimals (core/command.h's formatter, shared with the command replies).
+  Text& fixed(int32_t v, uint8_t decimals) {
+    char d[kMaxFixedText];
+    const uint8_t k = format_fixed(v, decimals, d);
+    for (uint8_t i = 0; i < k; ++i) chr(d[i]);
     return *this;
   }
   // Ends the text with a newline (the one byte kept for it) for the text stream.

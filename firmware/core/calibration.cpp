@@ -12,9 +12,16 @@ int16_t sat16(int32_t v) {
 
 // round(a * b / d), half away from zero, for the few constants computed at configuration
 // time (divisions are fine there, never per sample). |a * b| must fit an int32.
-int32_t scale_round(int32_t a, int32_t b, int32_t d) {
+// Out of line (as is scale16): calibration_prepare calls them a dozen times. d > 0: its
+// half is a shift (d / 2 of a variable would cost the AVR one more 32-bit division).
+__attribute__((noinline)) int32_t scale_round(int32_t a, int32_t b, int32_t d) {
   const int32_t p = a * b;
-  return p >= 0 ? (p + d / 2) / d : -((-p + d / 2) / d);
+  const int32_t half = d >> 1;
+  return p >= 0 ? (p + half) / d : -((-p + half) / d);
+}
+
+__attribute__((noinline)) int16_t scale16(int32_t a, int32_t b, int32_t d) {
+  return sat16(scale_round(a, b, d));
 }
 
 // Counts per unit, times ten to keep 32.8 and 65.5 exact (MPU-9250 PS 3.1, 3.2).
@@ -60,9 +67,9 @@ void calibration_prepare(const Calibration& c, uint8_t gyro_fs, uint8_t accel_fs
   const int32_t a1 = kAccelLsbPerG[accel_fs & 3];
   out->has_gsens = false;
   for (uint8_t i = 0; i < 3; ++i) {
-    out->gyro_bias[i] = sat16(scale_round(c.gyro_bias_mdps[i], g10, 10000));
-    out->accel_offset[i] = sat16(scale_round(c.accel_offset_e4g[i], a1, 10000));
-    out->mag_offset[i] = sat16(scale_round(c.mag_offset_cut[i], 1, 15));  // 0.15 uT/LSB
+    out->gyro_bias[i] = scale16(c.gyro_bias_mdps[i], g10, 10000);
+    out->accel_offset[i] = scale16(c.accel_offset_e4g[i], a1, 10000);
+    out->mag_offset[i] = scale16(c.mag_offset_cut[i], 1, 15);  // 0.15 uT/LSB
   }
   for (uint8_t i = 0; i < 9; ++i) {
     // (mdps/g) (LSB/dps) / (LSB/g) in Q16: gyro counts per accel count. With 65536 / a1 =

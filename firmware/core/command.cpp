@@ -1,5 +1,7 @@
 #include "command.h"
 
+#include <stddef.h>
+
 #include "flash_str.h"
 
 namespace fx {
@@ -9,6 +11,96 @@ namespace {
 // Each helper is called from several commands: out of line, the Uno keeps one copy.
 #define FX_NOINLINE __attribute__((noinline))
 
+// Every word the parser knows, in one flash list, so a word that several commands share
+// ("gyro", "accel", "cal") is stored and compared by one piece of code. NUL-separated, an
+// empty word ends it; the enum follows its order (the static_assert below counts).
+constexpr char kWords[] FX_PROGMEM =
+    "id\0get\0set\0cal\0restore\0stream\0raw\0att\0save\0defaults\0reset\0"
+    "config\0binary\0text\0on\0off\0" "9dof\0" "6dof\0"
+    "mode\0rate\0beta\0zeta\0decl\0raw-div\0att-div\0baud\0gyro\0accel\0"
+    "mag\0gsens-row\0accel-row\0mag-row\0clear\0";
+enum Word : uint8_t {
+  kId, kGet, kSet, kCal, kRestore, kStream, kRaw, kAtt, kSave, kDefaults, kReset,
+  kConfig, kBinary, kText, kOn, kOff, k9dof, k6dof,
+  // `set` keys: mode, then the numeric ones in kSetNumbers' order
+  kMode, kRate, kBeta, kZeta, kDecl, kRawDiv, kAttDiv, kBaud, kGyro, kAccel,
+  // `cal` and `get cal` keys: gyro and accel (above), then these
+  kMag, kGsensRow, kAccelRow, kMagRow, kClear,
+  kNoWord,
+};
+
+constexpr const char* after_word(const char* p) { return *p ? after_word(p + 1) : p + 1; }
+constexpr uint8_t count_words(const char* p) { return *p ? 1 + count_words(after_word(p)) : 0; }
+static_assert(count_words(kWords) == kNoWord, "kWords and enum Word differ");
+
+// Error texts of `set`, one per key from kMode to kAccel (att-div shares raw-div's).
+const char kSetErrors[] FX_PROGMEM =
+    "mode: 9dof or 6dof\0"
+    "rate: 10..1000 Hz dividing 1000\0"
+    "beta: 0..0.99999 rad/s\0"
+    "zeta: 0..0.0039062 rad/s^2\0"
+    "decl: -180..180 deg\0"
+    "div: 0..100 samples\0"
+    "baud: 9600..1000000\0"
+    "gyro: 250, 500, 1000 or 2000 dps\0"
+    "accel: 2, 4, 8 or 16 g";
+
+// How each numeric `set` value parses: decimals kept, and its range. Only decl takes a
+// sign; the unsigned values have no lower bound to check (kNoLow).
+struct NumberSpec {
+  uint8_t decimals;
+  int32_t lo, hi;
+};
+constexpr int32_t kNoLow = -0x7FFFFFFF - 1;
+const NumberSpec kSetNumbers[] FX_PROGMEM = {
+    {0, 10, 1000},         // rate, Hz (and dividing 1000)
+    {5, kNoLow, 99999},    // beta, rad/s
+    {7, kNoLow, 39062},    // zeta, rad/s^2
+    {2, -18000, 18000},    // decl, 0.01 deg
+    {0, kNoLow, 100},      // raw-div
+    {0, kNoLow, 100},      // att-div
+    {0, 9600, 1000000},    // baud
+    {4, kNoLow, 0x7FFFFFFF},  // gyro, dps: one of kFullScale's
+    {4, kNoLow, 0x7FFFFFFF},  // accel, g: one of kFullScale's
+};
+
+// Full-scale values by register code: gyro dps (0..3), then accel g (4..7).
+const uint16_t kFullScale[8] FX_PROGMEM = {250, 500, 1000, 2000, 2, 4, 8, 16};
+
+FX_NOINLINE uint16_t full_scale(uint8_t i) {
+  uint16_t v;
+  flash_copy(&v, &kFullScale[i], sizeof(v));
+  return v;
+}
+
+// Error texts of `cal`, one per key from kGyro to kClear (mag-row shares accel-row's).
+const char kCalErrors[] FX_PROGMEM =
+    "cal gyro X Y Z (dps, +-32.767)\0"
+    "cal accel X Y Z (g, +-3.2767)\0"
+    "cal mag X Y Z (uT, +-327.67)\0"
+    "cal gsens-row 0..2 A B C (dps/g, +-1.000)\0"
+    "cal accel-row|mag-row 0..2 A B C\0"
+    "cal clear takes no arguments";
+
+// Where each `cal` key's three values are in a Calibration seen as its 36 int16 (a row's:
+// plus 3 * row), and their decimals, from kGyro to kMagRow. accel-row and mag-row are
+// Q1.14 matrix rows.
+const uint8_t kCalIndex[6] FX_PROGMEM = {
+    offsetof(Calibration, gyro_bias_mdps) / 2,    offsetof(Calibration, accel_offset_e4g) / 2,
+    offsetof(Calibration, mag_offset_cut) / 2,    offsetof(Calibration, gyro_gsens_mdps_g) / 2,
+    (offsetof(Calibration, accel) + offsetof(Matrix3Q14, m)) / 2,
+    (offsetof(Calibration, mag) + offsetof(Matrix3Q14, m)) / 2};
+const uint8_t kCalDecimals[6] FX_PROGMEM = {3, 4, 2, 3, 5, 5};
+static_assert(sizeof(Calibration) == 36 * sizeof(int16_t), "calibration is 36 int16");
+
+// A flash list's i-th NUL-terminated string.
+FX_NOINLINE const char* nth(const char* list, uint8_t i) {
+  while (i--) {
+    while (flash_char(list++)) {
+    }
+  }
+  return list;
+}
 
 // A view of the line being parsed, word by word.
 struct Words {
@@ -43,6 +135,23 @@ FX_NOINLINE bool equals(const char* b, const char* e, const char* word) {
   return b == e && flash_char(word) == 0;
 }
 
+// [b, e) as a Word; kNoWord when it is none of them.
+FX_NOINLINE Word lookup(const char* b, const char* e) {
+  const char* k = kWords;
+  uint8_t i = 0;
+  for (; flash_char(k); ++i) {
+    if (equals(b, e, k)) break;
+    k = nth(k, 1);
+  }
+  return static_cast<Word>(i);
+}
+
+// The next word as a Word: kNoWord at the end of the line too.
+FX_NOINLINE Word next_word(Words* w) {
+  const char *b, *e;
+  return w->next(&b, &e) ? lookup(b, e) : kNoWord;
+}
+
 // Decimal with up to `decimals` fractional digits, as an integer scaled by 10^decimals.
 // Rejects anything else (signs only where allowed, no exponent, no more digits).
 FX_NOINLINE bool parse_fixed(const char* b, const char* e, uint8_t decimals, bool allow_sign, int32_t* out) {
@@ -71,173 +180,100 @@ FX_NOINLINE bool parse_fixed(const char* b, const char* e, uint8_t decimals, boo
     if (dot) ++frac;
   }
   if (!digits) return false;
-  for (; frac < decimals; ++frac) v *= 10;
+  for (; frac < decimals; ++frac) {
+    if (v > 214748364) return false;  // x10 would pass int32: out of any range too
+    v *= 10;
+  }
   *out = neg ? -v : v;
   return true;
 }
 
-// `s` is a flash string (FX_PSTR).
-FX_NOINLINE void put(char* out, uint8_t cap, uint8_t* n, const char* s) {
-  char c;
-  while ((c = flash_char(s++)) != 0 && *n < cap) out[(*n)++] = c;
-}
+// Text being appended to a buffer of `cap` characters; what does not fit is dropped.
+struct Out {
+  char* p;
+  uint8_t n;
+  uint8_t cap;
 
-FX_NOINLINE void put_char(char* out, uint8_t cap, uint8_t* n, char c) {
-  if (*n < cap) out[(*n)++] = c;
-}
-
-FX_NOINLINE void put_uint(char* out, uint8_t cap, uint8_t* n, uint32_t v) {
-  char digits[10];
-  uint8_t k = 0;
-  do {
-    digits[k++] = static_cast<char>('0' + v % 10);
-    v /= 10;
-  } while (v && k < sizeof(digits));
-  while (k && *n < cap) out[(*n)++] = digits[--k];
-}
-
-// v / 10^decimals with exactly `decimals` digits after the point.
-FX_NOINLINE void put_fixed(char* out, uint8_t cap, uint8_t* n, int32_t v, uint8_t decimals) {
-  if (v < 0) {
-    put_char(out, cap, n, '-');
-    v = -v;
+  FX_NOINLINE void chr(char c) {
+    if (n < cap) p[n++] = c;
   }
-  uint32_t scale = 1;
-  for (uint8_t i = 0; i < decimals; ++i) scale *= 10;
-  put_uint(out, cap, n, static_cast<uint32_t>(v) / scale);
-  put_char(out, cap, n, '.');
-  uint32_t frac = static_cast<uint32_t>(v) % scale;
-  for (uint32_t d = scale / 10; d; d /= 10) {
-    put_char(out, cap, n, static_cast<char>('0' + (frac / d) % 10));
+  // `s` is a flash string (FX_PSTR).
+  FX_NOINLINE void str(const char* s) {
+    char c;
+    while ((c = flash_char(s++)) != 0) chr(c);
   }
-}
-
-FX_NOINLINE CommandResult reply(bool ok, CommandAction action, const char* text) {
-  CommandResult r;
-  r.ok = ok;
-  r.action = action;
-  uint8_t n = 0;
-  put(r.text, kMaxReplyText, &n, ok ? FX_PSTR("OK") : FX_PSTR("ERR "));
-  if (ok && flash_char(text)) put_char(r.text, kMaxReplyText, &n, ' ');
-  put(r.text, kMaxReplyText, &n, text);
-  r.text[n] = 0;
-  return r;
-}
-
-FX_NOINLINE CommandResult err(const char* why) { return reply(false, CommandAction::kNone, why); }
-FX_NOINLINE CommandResult ok(CommandAction a) { return reply(true, a, FX_PSTR("")); }
-
-// Looks up a full-scale value in a table of four; the index is the register code.
-FX_NOINLINE bool range_code(int32_t v, const uint16_t table[4], uint8_t* code) {
-  for (uint8_t i = 0; i < 4; ++i) {
-    if (v == table[i] * 10000L) {
-      *code = i;
-      return true;
-    }
+  FX_NOINLINE void fixed(int32_t v, uint8_t decimals) {
+    char d[kMaxFixedText];
+    const uint8_t k = format_fixed(v, decimals, d);
+    for (uint8_t i = 0; i < k; ++i) chr(d[i]);
   }
-  return false;
-}
+};
 
-FX_NOINLINE CommandResult do_set(Words* w, Settings* s) {
+// `set KEY VALUE`: changes one field of *s, or nothing and says why.
+FX_NOINLINE const char* do_set(Words* w, Settings* s, CommandAction* action) {
   const char *kb, *ke, *vb, *ve;
-  if (!w->next(&kb, &ke)) return err(FX_PSTR("set what?"));
-  if (!w->next(&vb, &ve)) return err(FX_PSTR("missing value"));
-  if (!w->done()) return err(FX_PSTR("too many words"));
-  int32_t v = 0;
-  Settings t = *s;
-  CommandAction action;
-  if (equals(kb, ke, FX_PSTR("rate"))) {
-    if (!parse_fixed(vb, ve, 0, false, &v) || v < 10 || v > 1000 || 1000 % v != 0) {
-      return err(FX_PSTR("rate: 10..1000 Hz dividing 1000"));
-    }
-    t.rate_hz = static_cast<uint16_t>(v);
-    action = CommandAction::kReconfigure;
-  } else if (equals(kb, ke, FX_PSTR("mode"))) {
-    if (equals(vb, ve, FX_PSTR("9dof"))) {
-      t.mode_9dof = 1;
-    } else if (equals(vb, ve, FX_PSTR("6dof"))) {
-      t.mode_9dof = 0;
-    } else {
-      return err(FX_PSTR("mode: 9dof or 6dof"));
-    }
-    action = CommandAction::kFilterChanged;
-  } else if (equals(kb, ke, FX_PSTR("beta"))) {
-    // Five decimals, stored Q0.16: v * 65536 / 1e5 = v * 2048 / 3125, rounded.
-    if (!parse_fixed(vb, ve, 5, false, &v) || v > 99999) return err(FX_PSTR("beta: 0..0.99999 rad/s"));
-    t.beta_q16 = static_cast<uint16_t>((v * 2048 + 1562) / 3125);
-    action = CommandAction::kFilterChanged;
-  } else if (equals(kb, ke, FX_PSTR("zeta"))) {
-    // Seven decimals, stored Q0.24: v * 2^24 / 1e7 = v * 131072 / 78125, rounded.
-    if (!parse_fixed(vb, ve, 7, false, &v) || v > 39062) return err(FX_PSTR("zeta: 0..0.0039062 rad/s^2"));
-    // In two steps so nothing overflows an int32: v * 512 < 2e7, then the remainder * 256.
-    const int32_t a = v * 512;
-    t.zeta_q24 = static_cast<uint16_t>((a / 78125) * 256 + ((a % 78125) * 256 + 39062) / 78125);
-    action = CommandAction::kFilterChanged;
-  } else if (equals(kb, ke, FX_PSTR("decl"))) {
-    if (!parse_fixed(vb, ve, 2, true, &v) || v < -18000 || v > 18000) {
-      return err(FX_PSTR("decl: -180..180 deg"));
-    }
-    t.decl_cdeg = static_cast<int16_t>(v);
-    action = CommandAction::kFilterChanged;
-  } else if (equals(kb, ke, FX_PSTR("gyro"))) {
-    static const uint16_t kDps[4] = {250, 500, 1000, 2000};
-    if (!parse_fixed(vb, ve, 4, false, &v) || !range_code(v, kDps, &t.gyro_fs)) {
-      return err(FX_PSTR("gyro: 250, 500, 1000 or 2000 dps"));
-    }
-    action = CommandAction::kReconfigure;
-  } else if (equals(kb, ke, FX_PSTR("accel"))) {
-    static const uint16_t kG[4] = {2, 4, 8, 16};
-    if (!parse_fixed(vb, ve, 4, false, &v) || !range_code(v, kG, &t.accel_fs)) {
-      return err(FX_PSTR("accel: 2, 4, 8 or 16 g"));
-    }
-    action = CommandAction::kReconfigure;
-  } else if (equals(kb, ke, FX_PSTR("raw-div")) || equals(kb, ke, FX_PSTR("att-div"))) {
-    // Per-message rate: every N-th sample, 0 = off.
-    if (!parse_fixed(vb, ve, 0, false, &v) || v > 100) return err(FX_PSTR("div: 0..100 samples"));
-    (kb[0] == 'r' ? t.raw_on : t.att_on) = static_cast<uint8_t>(v);
-    action = CommandAction::kOutputChanged;
-  } else if (equals(kb, ke, FX_PSTR("baud"))) {
-    if (!parse_fixed(vb, ve, 0, false, &v) || v < 9600 || v > 1000000) {
-      return err(FX_PSTR("baud: 9600..1000000"));
-    }
-    t.baud = static_cast<uint32_t>(v);
-    action = CommandAction::kNone;  // takes effect at the next boot
-  } else {
-    return err(FX_PSTR("unknown setting"));
+  if (!w->next(&kb, &ke)) return FX_PSTR("set what?");
+  if (!w->next(&vb, &ve)) return FX_PSTR("missing value");
+  if (!w->done()) return FX_PSTR("too many words");
+  const Word k = lookup(kb, ke);
+  if (k < kMode || k > kAccel) return FX_PSTR("unknown setting");
+  const char* why = nth(kSetErrors, static_cast<uint8_t>(k - kMode - (k > kRawDiv)));
+  if (k == kMode) {
+    const Word m = lookup(vb, ve);
+    if (m != k9dof && m != k6dof) return why;
+    s->mode_9dof = (m == k9dof);
+    *action = CommandAction::kFilterChanged;
+    return nullptr;
   }
-  *s = t;
-  return ok(action);
-}
-
-// on|off for a message selection.
-FX_NOINLINE CommandResult do_switch(Words* w, uint8_t* flag) {
-  const char *b, *e;
-  if (!w->next(&b, &e) || !w->done()) return err(FX_PSTR("on or off"));
-  if (equals(b, e, FX_PSTR("on"))) {
-    *flag = 1;
-  } else if (equals(b, e, FX_PSTR("off"))) {
-    *flag = 0;
-  } else {
-    return err(FX_PSTR("on or off"));
+  NumberSpec spec;
+  flash_copy(&spec, &kSetNumbers[k - kRate], sizeof(spec));
+  int32_t v;
+  if (!parse_fixed(vb, ve, spec.decimals, k == kDecl, &v) || v < spec.lo || v > spec.hi) {
+    return why;
   }
-  return ok(CommandAction::kOutputChanged);
-}
-
-// "X Y Z" into out[3], each scaled by 10^decimals and within +-limit; nothing is written
-// unless all three parse.
-FX_NOINLINE bool parse_vec3(Words* w, uint8_t decimals, int32_t limit, int16_t out[3]) {
-  int16_t t[3];
-  for (uint8_t i = 0; i < 3; ++i) {
-    const char *b, *e;
-    int32_t v;
-    if (!w->next(&b, &e) || !parse_fixed(b, e, decimals, true, &v) || v > limit || v < -limit) {
-      return false;
+  CommandAction a = CommandAction::kFilterChanged;
+  switch (k) {
+    case kRate:
+      if (1000 % static_cast<uint16_t>(v) != 0) return why;
+      s->rate_hz = static_cast<uint16_t>(v);
+      a = CommandAction::kReconfigure;
+      break;
+    case kBeta:
+      // Five decimals, stored Q0.16: v * 65536 / 1e5 = v * 2048 / 3125, rounded.
+      s->beta_q16 = static_cast<uint16_t>((v * 2048 + 1562) / 3125);
+      break;
+    case kZeta: {
+      // Seven decimals, stored Q0.24: v * 2^24 / 1e7 = v * 131072 / 78125, rounded.
+      // In two steps so nothing overflows an int32: v * 512 < 2e7, then the remainder * 256.
+      const int32_t z = v * 512;
+      s->zeta_q24 = static_cast<uint16_t>((z / 78125) * 256 + ((z % 78125) * 256 + 39062) / 78125);
+      break;
     }
-    t[i] = static_cast<int16_t>(v);
+    case kDecl:
+      s->decl_cdeg = static_cast<int16_t>(v);
+      break;
+    case kRawDiv:  // per-message rate: every N-th sample, 0 = off
+    case kAttDiv:
+      (k == kRawDiv ? s->raw_on : s->att_on) = static_cast<uint8_t>(v);
+      a = CommandAction::kOutputChanged;
+      break;
+    case kBaud:
+      s->baud = static_cast<uint32_t>(v);
+      a = CommandAction::kNone;  // takes effect at the next boot
+      break;
+    default: {  // gyro, accel: the index of the full-scale value is the register code
+      const uint8_t first = (k == kGyro) ? 0 : 4;
+      uint8_t code = 0;
+      while (v != full_scale(first + code) * 10000L) {
+        if (++code == 4) return why;
+      }
+      (k == kGyro ? s->gyro_fs : s->accel_fs) = code;
+      a = CommandAction::kReconfigure;
+      break;
+    }
   }
-  if (!w->done()) return false;
-  for (uint8_t i = 0; i < 3; ++i) out[i] = t[i];
-  return true;
+  *action = a;
+  return nullptr;
 }
 
 FX_NOINLINE bool parse_row_index(Words* w, uint8_t* row) {
@@ -247,172 +283,229 @@ FX_NOINLINE bool parse_row_index(Words* w, uint8_t* row) {
   return true;
 }
 
-// A matrix row: five decimals, stored in Q1.14 (rounded).
-FX_NOINLINE bool parse_q14_row(Words* w, int16_t out[3]) {
-  int16_t t[3];
+// Where the three values of `cal` key k (kGyro..kMagRow; `row` for the -row keys) are
+// among a Calibration's 36 int16.
+FX_NOINLINE uint8_t cal_index(Word k, uint8_t row) {
+  uint8_t i;
+  flash_copy(&i, &kCalIndex[k - kGyro], 1);
+  return static_cast<uint8_t>(i + 3 * row);
+}
+
+FX_NOINLINE uint8_t cal_decimals(Word k) {
+  uint8_t d;
+  flash_copy(&d, &kCalDecimals[k - kGyro], 1);
+  return d;
+}
+
+// "X Y Z" for `cal` key k into out[3], then the end of the line. Matrix rows (accel-row,
+// mag-row) have five decimals, in [-2, 2), and are stored in Q1.14 (rounded); the
+// g-sensitivity stays within +-kMaxGsensMdpsG, the other values within an int16.
+FX_NOINLINE bool parse_values(Words* w, Word k, int16_t out[3]) {
+  const bool q14 = (k >= kAccelRow);
+  const int32_t hi = q14 ? 199999 : k == kGsensRow ? kMaxGsensMdpsG : 32767;
+  const int32_t lo = q14 ? -200000 : -hi;
   for (uint8_t i = 0; i < 3; ++i) {
     const char *b, *e;
     int32_t v;
-    if (!w->next(&b, &e) || !parse_fixed(b, e, 5, true, &v) || v >= 200000 || v < -200000) {
+    if (!w->next(&b, &e) || !parse_fixed(b, e, cal_decimals(k), true, &v) || v > hi || v < lo) {
       return false;
     }
-    // v * 16384 / 100000 = v * 512 / 3125, rounded half away from zero
-    const int32_t num = v * 512;
-    t[i] = static_cast<int16_t>((num >= 0 ? num + 1562 : num - 1562) / 3125);
+    if (q14) {
+      // v * 16384 / 100000 = v * 512 / 3125, rounded half away from zero
+      const int32_t num = v * 512;
+      v = (num >= 0 ? num + 1562 : num - 1562) / 3125;
+    }
+    out[i] = static_cast<int16_t>(v);
   }
-  if (!w->done()) return false;
-  for (uint8_t i = 0; i < 3; ++i) out[i] = t[i];
-  return true;
+  return w->done();
 }
 
-FX_NOINLINE CommandResult do_cal(Words* w, Settings* s) {
+// `cal KEY ...`: changes s->cal, or nothing and says why.
+FX_NOINLINE const char* do_cal(Words* w, Settings* s) {
   const char *kb, *ke;
-  if (!w->next(&kb, &ke)) return err(FX_PSTR("cal what?"));
+  if (!w->next(&kb, &ke)) return FX_PSTR("cal what?");
+  const Word k = lookup(kb, ke);
   Calibration c = s->cal;
-  uint8_t row = 0;
-  if (equals(kb, ke, FX_PSTR("gyro"))) {
-    if (!parse_vec3(w, 3, 32767, c.gyro_bias_mdps)) return err(FX_PSTR("cal gyro X Y Z (dps, +-32.767)"));
-  } else if (equals(kb, ke, FX_PSTR("accel"))) {
-    if (!parse_vec3(w, 4, 32767, c.accel_offset_e4g)) return err(FX_PSTR("cal accel X Y Z (g, +-3.2767)"));
-  } else if (equals(kb, ke, FX_PSTR("mag"))) {
-    if (!parse_vec3(w, 2, 32767, c.mag_offset_cut)) return err(FX_PSTR("cal mag X Y Z (uT, +-327.67)"));
-  } else if (equals(kb, ke, FX_PSTR("gsens-row"))) {
-    if (!parse_row_index(w, &row) ||
-        !parse_vec3(w, 3, kMaxGsensMdpsG, c.gyro_gsens_mdps_g + 3 * row)) {
-      return err(FX_PSTR("cal gsens-row 0..2 A B C (dps/g, +-1.000)"));
-    }
-  } else if (equals(kb, ke, FX_PSTR("accel-row")) || equals(kb, ke, FX_PSTR("mag-row"))) {
-    Matrix3Q14& m = (*kb == 'a') ? c.accel : c.mag;
-    if (!parse_row_index(w, &row) || !parse_q14_row(w, m.m + 3 * row)) {
-      return err(FX_PSTR("cal accel-row|mag-row 0..2 A B C"));
-    }
-    if (!matrix_valid(m)) return err(FX_PSTR("row sum of |m| must stay below 4"));
-  } else if (equals(kb, ke, FX_PSTR("clear"))) {
-    if (!w->done()) return err(FX_PSTR("cal clear takes no arguments"));
+  if (k == kClear) {
+    if (!w->done()) return nth(kCalErrors, kClear - kGyro - 1);
     c = Calibration();
+  } else if (k >= kGyro && k <= kMagRow) {
+    const char* why = nth(kCalErrors, static_cast<uint8_t>(k - kGyro - (k == kMagRow)));
+    uint8_t row = 0;
+    if (k >= kGsensRow && !parse_row_index(w, &row)) return why;
+    if (!parse_values(w, k, reinterpret_cast<int16_t*>(&c) + cal_index(k, row))) return why;
+    if (k >= kAccelRow && !matrix_valid(k == kAccelRow ? c.accel : c.mag)) {
+      return FX_PSTR("row sum of |m| must stay below 4");
+    }
   } else {
-    return err(FX_PSTR("cal gyro|accel|mag|gsens-row|accel-row|mag-row|clear"));
+    return FX_PSTR("cal gyro|accel|mag|gsens-row|accel-row|mag-row|clear");
   }
   s->cal = c;
-  return ok(CommandAction::kCalibrationChanged);
+  return nullptr;
 }
 
-FX_NOINLINE void put_vec(char* out, uint8_t cap, uint8_t* n, const int16_t* v, uint8_t decimals) {
-  for (uint8_t i = 0; i < 3; ++i) {
-    if (i) put_char(out, cap, n, ',');
-    put_fixed(out, cap, n, v[i], decimals);
-  }
-}
-
-// Q1.14 back to five decimals: q * 100000 / 16384, rounded.
-FX_NOINLINE void put_q14_row(char* out, uint8_t cap, uint8_t* n, const int16_t* q) {
-  for (uint8_t i = 0; i < 3; ++i) {
-    const int32_t num = static_cast<int32_t>(q[i]) * 3125;  // 100000 / 16384 = 3125 / 512
-    if (i) put_char(out, cap, n, ',');
-    put_fixed(out, cap, n, (num >= 0 ? num + 256 : num - 256) / 512, 5);
-  }
-}
-
-FX_NOINLINE CommandResult do_get_cal(Words* w, const Settings& s) {
+// `get cal KEY [ROW]`: the three values into o.
+FX_NOINLINE const char* do_get_cal(Words* w, const Settings& s, Out* o) {
   const char *kb, *ke;
-  if (!w->next(&kb, &ke)) return err(FX_PSTR("get cal what?"));
-  CommandResult r = ok(CommandAction::kNone);
-  uint8_t n = 2;
-  r.text[n++] = ' ';
-  const Calibration& c = s.cal;
+  if (!w->next(&kb, &ke)) return FX_PSTR("get cal what?");
+  const Word k = lookup(kb, ke);
   uint8_t row = 0;
-  if (equals(kb, ke, FX_PSTR("gyro")) && w->done()) {
-    put_vec(r.text, kMaxReplyText, &n, c.gyro_bias_mdps, 3);
-  } else if (equals(kb, ke, FX_PSTR("accel")) && w->done()) {
-    put_vec(r.text, kMaxReplyText, &n, c.accel_offset_e4g, 4);
-  } else if (equals(kb, ke, FX_PSTR("mag")) && w->done()) {
-    put_vec(r.text, kMaxReplyText, &n, c.mag_offset_cut, 2);
-  } else if (equals(kb, ke, FX_PSTR("gsens-row")) && parse_row_index(w, &row) && w->done()) {
-    put_vec(r.text, kMaxReplyText, &n, c.gyro_gsens_mdps_g + 3 * row, 3);
-  } else if (equals(kb, ke, FX_PSTR("accel-row")) && parse_row_index(w, &row) && w->done()) {
-    put_q14_row(r.text, kMaxReplyText, &n, c.accel.m + 3 * row);
-  } else if (equals(kb, ke, FX_PSTR("mag-row")) && parse_row_index(w, &row) && w->done()) {
-    put_q14_row(r.text, kMaxReplyText, &n, c.mag.m + 3 * row);
-  } else {
-    return err(FX_PSTR("get cal gyro|accel|mag|gsens-row N|accel-row N|mag-row N"));
+  if (k < kGyro || k > kMagRow || (k >= kGsensRow && !parse_row_index(w, &row)) || !w->done()) {
+    return FX_PSTR("get cal gyro|accel|mag|gsens-row N|accel-row N|mag-row N");
   }
-  r.text[n] = 0;
-  return r;
+  const int16_t* v = reinterpret_cast<const int16_t*>(&s.cal) + cal_index(k, row);
+  o->chr(' ');
+  for (uint8_t i = 0; i < 3; ++i) {
+    if (i) o->chr(',');
+    int32_t x = v[i];
+    if (k >= kAccelRow) {
+      // Q1.14 back to five decimals: q * 100000 / 16384 = q * 3125 / 512, rounded.
+      const int32_t num = x * 3125;
+      x = (num >= 0 ? num + 256 : num - 256) / 512;
+    }
+    o->fixed(x, cal_decimals(k));
+  }
+  return nullptr;
+}
+
+FX_NOINLINE void describe(const Settings& s, Out* o) {
+  o->str(FX_PSTR("rate="));
+  o->fixed(s.rate_hz, 0);
+  o->str(s.mode_9dof ? FX_PSTR(" 9dof") : FX_PSTR(" 6dof"));
+  o->str(FX_PSTR(" beta="));
+  o->fixed(static_cast<int32_t>((s.beta_q16 * 3125L + 1024) / 2048), 5);
+  o->str(FX_PSTR(" zeta="));
+  // zeta_q24 * 78125 / 2^17 without overflow: (z * 625 / 2^10) * 125 / 2^7 keeps 7 digits.
+  o->fixed(static_cast<int32_t>(((s.zeta_q24 * 625L + 512) >> 10) * 125 + 64) >> 7, 7);
+  o->str(FX_PSTR(" decl="));
+  o->fixed(s.decl_cdeg, 2);
+  o->str(FX_PSTR(" gyro="));
+  o->fixed(full_scale(s.gyro_fs & 3), 0);
+  o->str(FX_PSTR(" accel="));
+  o->fixed(full_scale(4 + (s.accel_fs & 3)), 0);
+}
+
+// The reason " takes no arguments", after the command's own name.
+const char kNoArguments[] FX_PROGMEM = " takes no arguments";
+
+// One command (its first word is k) applied to *s: nullptr and the action, or the reason
+// it was refused. OK details are appended to o.
+FX_NOINLINE const char* dispatch(Word k, Words* w, Settings* s, CommandAction* action, Out* o) {
+  switch (k) {
+    case kGet: {
+      const Word what = next_word(w);
+      if (what == kCal) return do_get_cal(w, *s, o);
+      if (what != kConfig || !w->done()) return FX_PSTR("get config|cal");
+      o->chr(' ');
+      describe(*s, o);
+      *action = CommandAction::kSendConfig;
+      return nullptr;
+    }
+    case kSet:
+      return do_set(w, s, action);
+    case kCal:
+      *action = CommandAction::kCalibrationChanged;
+      return do_cal(w, s);
+    case kStream: {
+      const Word m = next_word(w);
+      if ((m != kBinary && m != kText) || !w->done()) return FX_PSTR("stream binary or text");
+      s->stream_text = (m == kText);
+      *action = CommandAction::kOutputChanged;
+      return nullptr;
+    }
+    case kRaw:
+    case kAtt: {  // on|off for a message selection
+      const Word m = next_word(w);
+      if ((m != kOn && m != kOff) || !w->done()) return FX_PSTR("on or off");
+      (k == kRaw ? s->raw_on : s->att_on) = (m == kOn);
+      *action = CommandAction::kOutputChanged;
+      return nullptr;
+    }
+    case kId:
+    case kRestore:
+    case kSave:
+    case kDefaults:
+    case kReset: {
+      if (!w->done()) return kNoArguments;
+      static const CommandAction kActions[] FX_PROGMEM = {
+          CommandAction::kIdentify, CommandAction::kNone, CommandAction::kNone,
+          CommandAction::kNone, CommandAction::kRestore, CommandAction::kNone,
+          CommandAction::kNone, CommandAction::kNone, CommandAction::kSave,
+          CommandAction::kDefaults, CommandAction::kReset};
+      if (k == kDefaults) *s = Settings();
+      flash_copy(action, &kActions[k], 1);
+      return nullptr;
+    }
+    default:
+      return FX_PSTR("unknown command");
+  }
 }
 
 }  // namespace
 
-uint8_t settings_describe(const Settings& s, char* out, uint8_t cap) {
-  static const uint16_t kDps[4] = {250, 500, 1000, 2000};
-  static const uint8_t kG[4] = {2, 4, 8, 16};
+uint8_t format_fixed(int32_t v, uint8_t decimals, char out[kMaxFixedText]) {
+  static const uint32_t kPow10[10] FX_PROGMEM = {1000000000, 100000000, 10000000, 1000000,
+                                                 100000,     10000,     1000,     100,
+                                                 10,         1};
   uint8_t n = 0;
-  put(out, cap, &n, FX_PSTR("rate="));
-  put_uint(out, cap, &n, s.rate_hz);
-  put(out, cap, &n, s.mode_9dof ? FX_PSTR(" 9dof") : FX_PSTR(" 6dof"));
-  put(out, cap, &n, FX_PSTR(" beta="));
-  put_fixed(out, cap, &n, static_cast<int32_t>((s.beta_q16 * 3125L + 1024) / 2048), 5);
-  put(out, cap, &n, FX_PSTR(" zeta="));
-  // zeta_q24 * 78125 / 2^17 without overflow: (z * 625 / 2^10) * 125 / 2^7 keeps 7 digits.
-  put_fixed(out, cap, &n, static_cast<int32_t>(((s.zeta_q24 * 625L + 512) >> 10) * 125 + 64) >> 7, 7);
-  put(out, cap, &n, FX_PSTR(" decl="));
-  put_fixed(out, cap, &n, s.decl_cdeg, 2);
-  put(out, cap, &n, FX_PSTR(" gyro="));
-  put_uint(out, cap, &n, kDps[s.gyro_fs & 3]);
-  put(out, cap, &n, FX_PSTR(" accel="));
-  put_uint(out, cap, &n, kG[s.accel_fs & 3]);
+  uint32_t u = static_cast<uint32_t>(v);
+  if (v < 0) {
+    out[n++] = '-';
+    u = 0u - u;
+  }
+  bool started = false;
+  for (uint8_t i = 0; i < 10; ++i) {
+    uint32_t p;
+    flash_copy(&p, &kPow10[i], sizeof(p));
+    char d = '0';
+    while (u >= p) {
+      u -= p;
+      ++d;
+    }
+    const uint8_t place = static_cast<uint8_t>(9 - i);  // 0: the last digit
+    if (d != '0' || place <= decimals) started = true;
+    if (started) out[n++] = d;
+    if (place == decimals && decimals) out[n++] = '.';
+  }
   return n;
 }
 
+uint8_t settings_describe(const Settings& s, char* out, uint8_t cap) {
+  Out o{out, 0, cap};
+  describe(s, &o);
+  return o.n;
+}
+
 CommandResult command_execute(const char* line, uint8_t n, Settings* s) {
+  CommandResult r;
+  r.ok = true;
+  r.action = CommandAction::kNone;
+  Out o{r.text, 0, kMaxReplyText};
   Words w{line, line + n};
   const char *b, *e;
-  if (!w.next(&b, &e)) return err(FX_PSTR("empty line"));
-  for (const char* c = line; c < line + n; ++c) {
-    if (*c < 0x20 || *c > 0x7E) {
-      if (*c != '\t') return err(FX_PSTR("not printable ASCII"));
+  const char* why;
+  if (!w.next(&b, &e)) {
+    why = FX_PSTR("empty line");
+  } else {
+    why = nullptr;
+    for (const char* c = line; c < line + n; ++c) {
+      if ((*c < 0x20 || *c > 0x7E) && *c != '\t') why = FX_PSTR("not printable ASCII");
     }
   }
-  if (equals(b, e, FX_PSTR("id"))) {
-    return w.done() ? ok(CommandAction::kIdentify) : err(FX_PSTR("id takes no arguments"));
-  }
-  if (equals(b, e, FX_PSTR("get"))) {
-    const char *kb, *ke;
-    if (w.next(&kb, &ke) && equals(kb, ke, FX_PSTR("cal"))) return do_get_cal(&w, *s);
-    if (!equals(kb, ke, FX_PSTR("config")) || !w.done()) return err(FX_PSTR("get config|cal"));
-    CommandResult r = ok(CommandAction::kSendConfig);
-    uint8_t len = 3;
-    r.text[2] = ' ';
-    len += settings_describe(*s, r.text + 3, kMaxReplyText - 3);
-    r.text[len] = 0;
-    return r;
-  }
-  if (equals(b, e, FX_PSTR("set"))) return do_set(&w, s);
-  if (equals(b, e, FX_PSTR("cal"))) return do_cal(&w, s);
-  if (equals(b, e, FX_PSTR("restore"))) {
-    return w.done() ? ok(CommandAction::kRestore) : err(FX_PSTR("restore takes no arguments"));
-  }
-  if (equals(b, e, FX_PSTR("stream"))) {
-    const char *kb, *ke;
-    if (!w.next(&kb, &ke) || !w.done()) return err(FX_PSTR("stream binary or text"));
-    if (equals(kb, ke, FX_PSTR("binary"))) {
-      s->stream_text = 0;
-    } else if (equals(kb, ke, FX_PSTR("text"))) {
-      s->stream_text = 1;
-    } else {
-      return err(FX_PSTR("stream binary or text"));
+  o.str(FX_PSTR("OK"));
+  if (!why) why = dispatch(lookup(b, e), &w, s, &r.action, &o);
+  if (why) {
+    r.ok = false;
+    r.action = CommandAction::kNone;
+    o.n = 0;
+    o.str(FX_PSTR("ERR "));
+    if (why == kNoArguments) {
+      while (b < e) o.chr(*b++);
     }
-    return ok(CommandAction::kOutputChanged);
+    o.str(why);
   }
-  if (equals(b, e, FX_PSTR("raw"))) return do_switch(&w, &s->raw_on);
-  if (equals(b, e, FX_PSTR("att"))) return do_switch(&w, &s->att_on);
-  if (equals(b, e, FX_PSTR("save"))) return w.done() ? ok(CommandAction::kSave) : err(FX_PSTR("save takes no arguments"));
-  if (equals(b, e, FX_PSTR("defaults"))) {
-    if (!w.done()) return err(FX_PSTR("defaults takes no arguments"));
-    *s = Settings();
-    return ok(CommandAction::kDefaults);
-  }
-  if (equals(b, e, FX_PSTR("reset"))) return w.done() ? ok(CommandAction::kReset) : err(FX_PSTR("reset takes no arguments"));
-  return err(FX_PSTR("unknown command"));
+  r.text[o.n] = 0;
+  return r;
 }
 
 }  // namespace fx

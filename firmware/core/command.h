@@ -39,4 +39,11 @@ CommandResult command_execute(const char* line, uint8_t n, Settings* s);
 // Settings as `key=value` pairs for `get config` (at most kMaxReplyText - 3 characters).
 uint8_t settings_describe(const Settings& s, char* out, uint8_t cap);
 
+// v / 10^decimals in decimal with exactly `decimals` digits after the point ("-0.05"; no
+// point when decimals is 0), not NUL-terminated; returns the length. The one decimal
+// formatter of the firmware: command replies and the text stream share it. Repeated
+// subtraction of powers of ten, no 32-bit division (an AVR has no divide instruction).
+constexpr uint8_t kMaxFixedText = 12;  // "-2147483648" and a point
+uint8_t format_fixed(int32_t v, uint8_t decimals, char out[kMaxFixedText]);
+
 }  // namespace fx

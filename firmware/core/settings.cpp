@@ -1,43 +1,58 @@
 #include "settings.h"
 
 #include "crc16.h"
+#include "flash_str.h"
 
 namespace fx {
 
 namespace {
 
-// The image body, field for field in the order docs/protocol.md gives. Every target of this
-// code (AVR, x86-64, AArch64) is little-endian, as the image is: a packed copy is the
-// encoding. The static_assert keeps the layout honest.
-struct __attribute__((packed)) Body {
-  uint16_t rate_hz;
-  uint8_t gyro_fs, accel_fs, mode_9dof;
-  uint16_t beta_q16, zeta_q24;
-  int16_t decl_cdeg;
-  uint32_t baud;
-  uint8_t stream_text, raw_on, att_on;
-  int16_t cal[36];  // Calibration's 36 int16, in its declaration order
+// The image body: these fields of Settings in this order, each little-endian, as
+// docs/protocol.md gives them. Every target of this code (AVR, x86-64, AArch64) is
+// little-endian, as the image is: a field's bytes in memory are its encoding. One table
+// and one loop for both directions keep the Uno's copy of the layout small.
+struct Field {
+  uint8_t offset;
+  uint8_t size;
 };
-static_assert(sizeof(Body) == kSettingsBody, "settings image body size");
+#define FX_FIELD(f) {offsetof(Settings, f), sizeof(Settings::f)}
+constexpr Field kBody[] FX_PROGMEM = {
+    FX_FIELD(rate_hz),   FX_FIELD(gyro_fs), FX_FIELD(accel_fs),    FX_FIELD(mode_9dof),
+    FX_FIELD(beta_q16),  FX_FIELD(zeta_q24), FX_FIELD(decl_cdeg),  FX_FIELD(baud),
+    FX_FIELD(stream_text), FX_FIELD(raw_on), FX_FIELD(att_on),
+    FX_FIELD(cal),  // Calibration's 36 int16, in its declaration order
+};
+#undef FX_FIELD
+constexpr size_t body_size(size_t i) {
+  return i < sizeof(kBody) / sizeof(kBody[0]) ? kBody[i].size + body_size(i + 1) : 0;
+}
+static_assert(body_size(0) == kSettingsBody, "settings image body size");
 static_assert(sizeof(Calibration) == 72, "calibration is 36 int16");
 
-void copy(void* dst, const void* src, size_t n) {
-  uint8_t* d = static_cast<uint8_t*>(dst);
-  const uint8_t* s = static_cast<const uint8_t*>(src);
-  while (n--) *d++ = *s++;
+// Settings fields to the body (to_body) or back.
+void copy_body(Settings* s, uint8_t* body, bool to_body) {
+  for (const Field& f : kBody) {
+    Field k;
+    flash_copy(&k, &f, sizeof(k));
+    uint8_t* p = reinterpret_cast<uint8_t*>(s) + k.offset;
+    for (uint8_t i = 0; i < k.size; ++i, ++body) {
+      if (to_body) {
+        *body = p[i];
+      } else {
+        p[i] = *body;
+      }
+    }
+  }
 }
 
 }  // namespace
 
 void settings_encode(const Settings& s, uint8_t image[kSettingsImage]) {
-  Body b = {s.rate_hz,   s.gyro_fs, s.accel_fs,    s.mode_9dof, s.beta_q16, s.zeta_q24,
-            s.decl_cdeg, s.baud,    s.stream_text, s.raw_on,    s.att_on,   {}};
-  copy(b.cal, &s.cal, sizeof(b.cal));
   image[0] = 'F';
   image[1] = 'X';
   image[2] = kSettingsVersion;
   image[3] = kSettingsBody;
-  copy(image + 4, &b, sizeof(b));
+  copy_body(const_cast<Settings*>(&s), image + 4, true);  // reads s only
   const uint16_t crc = crc16_ccitt(image, kSettingsImage - 2);
   image[kSettingsImage - 2] = static_cast<uint8_t>(crc);
   image[kSettingsImage - 1] = static_cast<uint8_t>(crc >> 8);
@@ -51,21 +66,8 @@ bool settings_decode(const uint8_t image[kSettingsImage], Settings* out) {
   const uint16_t crc = static_cast<uint16_t>(image[kSettingsImage - 2] |
                                              (image[kSettingsImage - 1] << 8));
   if (crc != crc16_ccitt(image, kSettingsImage - 2)) return false;
-  Body b;
-  copy(&b, image + 4, sizeof(b));
   Settings s;
-  s.rate_hz = b.rate_hz;
-  s.gyro_fs = b.gyro_fs;
-  s.accel_fs = b.accel_fs;
-  s.mode_9dof = b.mode_9dof;
-  s.beta_q16 = b.beta_q16;
-  s.zeta_q24 = b.zeta_q24;
-  s.decl_cdeg = b.decl_cdeg;
-  s.baud = b.baud;
-  s.stream_text = b.stream_text;
-  s.raw_on = b.raw_on;
-  s.att_on = b.att_on;
-  copy(&s.cal, b.cal, sizeof(b.cal));
+  copy_body(&s, const_cast<uint8_t*>(image) + 4, false);  // reads the image only
   if (!settings_valid(s)) return false;
   *out = s;
   return true;

@@ -9,6 +9,8 @@
 namespace fx {
 
 struct Settings {
+  // The defaults below. Never inlined: the Uno keeps one copy of them, not one per use.
+  __attribute__((noinline)) Settings() {}
   uint16_t rate_hz = 100;   // MPU-9250 output data rate: 1000 / (1 + SMPLRT_DIV), 10..1000
   uint8_t gyro_fs = 1;      // GYRO_FS_SEL 0..3 = 250, 500, 1000, 2000 dps
   uint8_t accel_fs = 1;     // ACCEL_FS_SEL 0..3 = 2, 4, 8, 16 g
