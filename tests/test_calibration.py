@@ -339,9 +339,13 @@ def test_emulated_board_recovers_injected_errors(chain):
     assert np.abs(np.array(acc["matrix"]) - t["accel_matrix"]).max() < TOL_ACCEL_MATRIX
     assert np.abs(np.array(acc["gsens_dps_g"]) - t["gsens_dps_g"]).max() \
         < TOL_GSENS_REL * np.abs(t["gsens_dps_g"]).max()
-    # gyro ran after accel: the board's Gs was taken out, the bias is the zero-g one
+    # gyro ran after accel: the board's Gs was taken out, the bias is the zero-g one. So it
+    # carries the error of that Gs times the 1 g the resting board felt (up to 0.3 (deg/s)/g
+    # on a raw chip, its 2-3 % error alone is 0.006-0.009 deg/s) on top of its own noise.
     assert gyro["gsens_removed"]
-    assert np.abs(np.array(gyro["bias_dps"]) - t["gyro_bias_dps"]).max() < TOL_GYRO_BIAS_DPS
+    gs_err = np.array(acc["gsens_dps_g"]).reshape(3, 3) - np.reshape(t["gsens_dps_g"], (3, 3))
+    allowed = TOL_GYRO_BIAS_DPS + np.linalg.norm(gs_err, axis=1)
+    assert np.all(np.abs(np.array(gyro["bias_dps"]) - t["gyro_bias_dps"]) < allowed)
     assert np.abs(np.array(mag["hard_iron_ut"]) - t["hard_iron_ut"]).max() < TOL_HARD_IRON_UT
     assert np.abs(np.array(mag["soft_iron"]) - t["soft_iron"]).max() < TOL_SOFT_IRON
 

@@ -224,7 +224,7 @@ class Recording:
     asa: tuple[int, int, int] | None = None
     mag_bits: int = 16
     raw: dict[str, np.ndarray] = field(default_factory=dict)  # counts, flags, t_us, seq
-    attitude: dict[str, np.ndarray] = field(default_factory=dict)  # t_us, q_q30 of ATTITUDE
+    attitude: dict[str, np.ndarray] = field(default_factory=dict)  # t_us, q_q30, flags
     from_boot: bool = False  # the capture starts at the board's boot
 
     def __len__(self) -> int:
@@ -607,7 +607,8 @@ def load_capture(path: Path, data: bytes, gyro_fs: int | None = None,
              "accel": accel_c, "gyro": gyro_c, "mag": mag_h, "temp": temp,
              "mag_flags": mag_flags},
         attitude={"t_us": unwrap_u32(np.array([m.t_us for m in att], dtype=np.int64)),
-                  "q_q30": np.array([m.q_q30 for m in att], dtype=np.int64).reshape(-1, 4)})
+                  "q_q30": np.array([m.q_q30 for m in att], dtype=np.int64).reshape(-1, 4),
+                  "flags": np.array([m.flags for m in att], dtype=np.int64)})
 
 
 def unwrap_u32(t) -> np.ndarray:

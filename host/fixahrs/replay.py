@@ -599,6 +599,9 @@ def _drop_note(report: dict, s: Settings) -> str:
             f"{report['stream']['seq_gaps']} frames it numbered{why}")
 
 
+UNSETTLED = 0x09  # ATTITUDE flags INITIALISING | HEADING_UNALIGNED (docs/protocol.md)
+
+
 def _compare_capture(rec: Recording, raw: RawFrames, frames, file_rows, att) -> dict:
     """The replayed board's RAW (and ATTITUDE) frames against the capture's, row by row."""
     c = rec.raw
@@ -614,18 +617,40 @@ def _compare_capture(rec: Recording, raw: RawFrames, frames, file_rows, att) -> 
     by_field["temp"] = int(d.sum())
     bad |= d
     out = {"capture_frames": int(len(rec)), "capture_mismatches": int(bad.sum()),
-           "capture_mismatches_by_field": by_field, "capture_attitude_mismatches": None}
+           "capture_mismatches_by_field": by_field, "capture_attitude_mismatches": None,
+           "capture_attitude_compared": 0}
+    # The board's dt (from its data-ready timestamps) against the capture's, row by row: an
+    # interrupt that happens to be busy when data-ready fires delays the timestamp by a
+    # microsecond or two, and not in the same samples on every run.
+    # Only the dt of samples the filter integrates count: those after the capture's filter
+    # had its orientation (ATTITUDE flags without INITIALISING or HEADING_UNALIGNED).
+    t_mine = (raw.t_ns[frames] // 1000).astype(np.int64)
+    t_theirs = rec.raw["t_us"][file_rows].astype(np.int64)
+    start = 0
+    if len(rec.attitude.get("t_us", ())):
+        settled = rec.attitude["t_us"][(rec.attitude["flags"] & UNSETTLED) == 0]
+        if len(settled):
+            start = int(np.searchsorted(t_theirs, settled[0]))
+    dt_bad = np.flatnonzero(np.diff(t_mine) != np.diff(t_theirs)) + 1
+    dt_bad = dt_bad[dt_bad > start]
+    out["capture_dt_mismatches"] = int(dt_bad.size)
+    out["capture_dt_max_diff_us"] = int(np.abs(np.diff(t_mine) - np.diff(t_theirs))[
+        start:].max(initial=0))
     if att and len(rec.attitude["t_us"]):
-        # the capture's ATTITUDE per row (same t_us as its RAW frame) vs the replay's
+        # the capture's ATTITUDE per row (same t_us as its RAW frame) vs the replay's, while
+        # the filter has had the same inputs: up to the first row whose dt differs
         theirs = {int(t): q for t, q in zip(rec.attitude["t_us"], rec.attitude["q_q30"])}
         mine = {x.t_us: x.q_q30 for x in att}
-        diff = 0
-        for f, i in zip(frames, file_rows):
+        upto = int(dt_bad[0]) if dt_bad.size else len(frames)
+        diff = compared = 0
+        for f, i in zip(frames[:upto], file_rows[:upto]):
             a = mine.get(int(raw.t_ns[f] // 1000) % (1 << 32))
             b = theirs.get(int(rec.raw["t_us"][i]))
-            if a is not None and b is not None and tuple(a) != tuple(b):
-                diff += 1
+            if a is not None and b is not None:
+                compared += 1
+                diff += tuple(a) != tuple(b)
         out["capture_attitude_mismatches"] = diff
+        out["capture_attitude_compared"] = compared
     return out
 
 
