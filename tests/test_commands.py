@@ -64,6 +64,16 @@ def test_bad_lines_get_err_and_change_nothing(sim_run, tmp_path):
     assert np.all(np.diff(t) < 0.015)
 
 
+def test_a_value_past_int32_is_refused(sim_run, tmp_path):
+    """zeta keeps 7 decimals: 215 would be 2.15e9 once scaled, past an int32, and used to
+    wrap into range."""
+    run = _run(sim_run, tmp_path, b"set zeta 215\nset zeta 0.0002\nget config\n")
+    replies = _replies(run)
+    assert replies[0][0] == 0 and replies[0][1].startswith("ERR zeta: ")
+    assert replies[1] == (1, "OK")
+    assert " zeta=0.0002000 " in replies[2][1]
+
+
 def test_settings_persist_across_a_reset(sim_run, tmp_path):
     run = _run(sim_run, tmp_path, b"set rate 50\nsave\nreset\n", seconds=2.0)
     assert run.emu.raw["avr_resets"] == 1
