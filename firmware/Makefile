@@ -20,7 +20,9 @@ OBJCOPY := avr-objcopy
 
 SRCS := $(wildcard core/*.cpp) $(wildcard drivers/*.cpp) $(wildcard hal/avr/*.cpp) \
         $(wildcard app/*.cpp)
-OBJS := $(SRCS:%.cpp=$(BUILD)/obj/%.o)
+# The AVR assembly of the filter's per-sample kernels (core/avr/ahrs_fx_avr.S).
+ASM_SRCS := $(wildcard core/avr/*.S)
+OBJS := $(SRCS:%.cpp=$(BUILD)/obj/%.o) $(ASM_SRCS:%.S=$(BUILD)/obj/%.o)
 DEPS := $(OBJS:.o=.d)
 
 # The same flags are in platformio.ini (build_flags); keep the two in step.
@@ -52,6 +54,10 @@ $(shell mkdir -p $(BUILD) && echo '$(CXXFLAGS) -mcall-prologues:$(HOT_SRCS)' | c
 $(BUILD)/obj/%.o: %.cpp $(FLAGS_STAMP)
 	@mkdir -p $(dir $@)
 	$(CXX) $(CXXFLAGS) -c $< -o $@
+
+$(BUILD)/obj/%.o: %.S $(FLAGS_STAMP)
+	@mkdir -p $(dir $@)
+	$(CXX) -mmcu=$(MCU) -mrelax -I. -MMD -MP -c $< -o $@
 
 $(BUILD)/fixahrs.elf: $(OBJS)
 	$(CXX) $(LDFLAGS) $^ -o $@

@@ -121,6 +121,27 @@ def test_gyro_bias_estimate_matches_the_reference():
 
 
 @pytest.mark.host
+def test_zeta_holds_the_heading_against_a_half_degree_per_second_bias():
+    """The issue's target: 0.5 deg/s of gyro bias on every axis, 100 s of the thesis motion,
+    the default gains: the heading moves by less than 2 deg from the unbiased run, and zeta
+    is removing the bias (measured: 0.54 deg at most, 0.26 deg at the end, 0.23-0.25 deg/s
+    estimated; without zeta 0.54 deg at the end)."""
+    cfg = twin.TwinSettings()
+    _, g, a, m = counts("thesis", 100.0, cfg)
+    g_biased = g + round(0.5 * twin.GYRO_LSB_PER_DPS[cfg.gyro_fs])
+    clean = twin.run(g, a, m, None, DT_US, cfg)
+    biased = twin.run(g_biased, a, m, None, DT_US, cfg)
+    heading = (biased.ypr_deg[:, 0] - clean.ypr_deg[:, 0] + 180.0) % 360.0 - 180.0
+    assert np.abs(heading).max() < 2.0
+    bias_dps = biased.gyro_bias_q16[-1] / 65536.0 / twin.GYRO_LSB_PER_DPS[cfg.gyro_fs]
+    assert np.all((bias_dps > 0.15) & (bias_dps < 0.5))
+    no_zeta = twin.TwinSettings(zeta_q24=0)
+    drift = twin.run(g_biased, a, m, None, DT_US, no_zeta).ypr_deg[-1, 0] - \
+        twin.run(g, a, m, None, DT_US, no_zeta).ypr_deg[-1, 0]
+    assert abs(heading[-1]) < 0.7 * abs(drift)
+
+
+@pytest.mark.host
 def test_accel_rejection_matches_the_reference():
     cfg = twin.TwinSettings()
     _, g, a, m = counts("tilted", 10.0, cfg)
@@ -205,6 +226,41 @@ def test_avr_and_twin_agree_bit_for_bit(emulator, board, settings):
     g, a, m, valid, dt = extreme_vectors(n)
     avr = twin.run_on_avr(g, a, m, valid, dt, settings, board=board)
     host = twin.run(g, a, m, valid, dt, settings)
+    for field in ("q_q30", "ypr_deg_q16", "flags", "gyro_bias_q16"):
+        got, want = getattr(avr, field), getattr(host, field)
+        bad = np.flatnonzero(np.any(np.atleast_2d(got.T).T != np.atleast_2d(want.T).T, axis=-1))
+        assert bad.size == 0, f"{field} differs first at sample {bad[:1]}"
+
+
+def edge_vectors():
+    """Segments that drive the assembly's rare branches (core/avr/ahrs_fx_avr.S): ideal
+    static samples (the gradient vanishes: tiny (s, v) and u = 0), a field along gravity
+    (h_x = h_y = 0: sqrt of 0), full-scale gyro over too long a dt (clamped: the full
+    renormalisation), and a fast constant rotation with the largest zeta at +-250 deg/s, the
+    bias estimate swinging by a fifth of its range. (Its +-2^30 clamp, 16384 counts, is out
+    of reach: the correction, at most 2 beta = 115 deg/s = 15,000 counts at +-250 deg/s, can
+    never hold an attitude against that much.)"""
+    cfg = twin.TwinSettings(gyro_fs=0)
+    _, g, a, m = counts("static", 15.0, cfg, errors=SensorErrors.ideal())
+    n = len(g)
+    vertical = np.tile([0, 0, 300], (500, 1))
+    rail = np.tile([32767, -32767, 32767], (300, 1))
+    spin = np.tile([20000, 0, 0], (3000, 1))
+    gg = np.concatenate([g, np.zeros((500, 3), int), rail, spin])
+    aa = np.concatenate([a, np.tile(a[0], (500 + 300 + 3000, 1))])
+    mm = np.concatenate([m, vertical, np.tile(m[0], (300 + 3000, 1))])
+    dt = np.concatenate([np.full(n + 500, DT_US), np.full(300, 100_000),
+                         np.full(3000, 65_535)])
+    return gg, aa, mm, np.ones(len(gg), bool), dt
+
+
+def test_avr_and_twin_agree_on_edge_cases(emulator, board):
+    g, a, m, valid, dt = edge_vectors()
+    settings = twin.TwinSettings(gyro_fs=0, zeta_q24=65535)
+    avr = twin.run_on_avr(g, a, m, valid, dt, settings, board=board)
+    host = twin.run(g, a, m, valid, dt, settings)
+    assert np.abs(host.gyro_bias_q16).max() > 2**27  # a fifth of the range
+    assert np.any(host.flags & ref.FLAG_DT_CLAMPED)
     for field in ("q_q30", "ypr_deg_q16", "flags", "gyro_bias_q16"):
         got, want = getattr(avr, field), getattr(host, field)
         bad = np.flatnonzero(np.any(np.atleast_2d(got.T).T != np.atleast_2d(want.T).T, axis=-1))

@@ -14,8 +14,8 @@ $(error BOARD must be uno or mega2560)
 endif
 BUILD := ../../build/bench/$(BOARD)
 CXX := avr-g++
-CORE := ../core/ahrs_fx.cpp ../core/ahrs_fx_angles.cpp ../core/fx_math.cpp
-HDRS := $(wildcard ../core/*.h) bench_samples.h
+CORE := ../core/ahrs_fx.cpp ../core/ahrs_fx_angles.cpp ../core/fx_atan.cpp ../core/fx_math.cpp
+HDRS := $(wildcard ../core/*.h) $(wildcard ../core/avr/*.h) bench_samples.h
 # The firmware's flags (firmware/Makefile), file by file: -mcall-prologues everywhere but
 # core/ahrs_fx.cpp, so the cycles measured here are the firmware's.
 CXXFLAGS := -mmcu=$(MCU) -DF_CPU=16000000UL -Os -std=gnu++11 -I.. \
@@ -24,7 +24,8 @@ CXXFLAGS := -mmcu=$(MCU) -DF_CPU=16000000UL -Os -std=gnu++11 -I.. \
             -fno-threadsafe-statics -mrelax -fdeclone-ctor-dtor
 LDFLAGS := -mmcu=$(MCU) -Wl,--gc-sections -mrelax
 HOT := ../core/ahrs_fx.cpp
-CORE_OBJS := $(CORE:../core/%.cpp=$(BUILD)/obj/core/%.o)
+CORE_ASM := $(wildcard ../core/avr/*.S)
+CORE_OBJS := $(CORE:../core/%.cpp=$(BUILD)/obj/core/%.o) $(CORE_ASM:../core/%.S=$(BUILD)/obj/core/%.o)
 
 .PHONY: all clean
 all: $(BUILD)/bench_core.elf $(BUILD)/bench_float.elf $(BUILD)/bench_uart.elf
@@ -32,6 +33,10 @@ all: $(BUILD)/bench_core.elf $(BUILD)/bench_float.elf $(BUILD)/bench_uart.elf
 $(BUILD)/obj/core/%.o: ../core/%.cpp $(HDRS) Makefile
 	@mkdir -p $(dir $@)
 	$(CXX) $(CXXFLAGS) $(if $(filter $<,$(HOT)),,-mcall-prologues) -c $< -o $@
+
+$(BUILD)/obj/core/%.o: ../core/%.S $(wildcard ../core/avr/*.h) Makefile
+	@mkdir -p $(dir $@)
+	$(CXX) -mmcu=$(MCU) -mrelax -I.. -c $< -o $@
 
 $(BUILD)/obj/%.o: %.cpp $(HDRS) Makefile
 	@mkdir -p $(dir $@)

@@ -15,11 +15,19 @@
 // increment p int16 in units of 2^-S rad (S per dt: one gyro count is 0.5..1 unit); q Q2.30.
 // The gyro rate is rounded to whole counts and p to its units, each with its residue carried
 // to the next sample (sigma-delta), so the integrated angle never strays from the exact one
-// by more than half a unit. Written for size: the Uno's flash is shared with the whole
-// application (docs/filter.md, "Measured").
+// by more than half a unit.
+// This C++ is the definition of every integer the filter computes, and what the host twin
+// runs. On AVR the per-sample stages (the Q15 copy of q, R(q), the unit vectors, the
+// gradient terms, the direction u, the bias and increment, the integration) run as
+// assembly, core/avr/ahrs_fx_avr.S, which computes the same integers (tests/test_twin.py:
+// bit for bit on 10,000 samples with extreme inputs); the C++ beside each call is what it
+// replaces. The cold paths (initial orientation, dt changes) stay C++ on both.
 #include "core/ahrs_fx.h"
 
 #include "core/fx_math.h"
+#if defined(__AVR__)
+#include "core/avr/ahrs_fx_avr.h"
+#endif
 
 namespace fx {
 
@@ -63,6 +71,9 @@ FX_INLINE int16_t diff_q14(int16_t a, int16_t b) {
 // A Q15 unit vector from an int16 vector of n components whose largest magnitude is in
 // [2^14, 2^15) (so the sum of squares is in [2^28, 2^32) and rsqrt's k is 0 or 1).
 void unit_from_normalized(const int16_t* g, uint8_t n, int16_t* out) {
+#if defined(__AVR__)
+  fx_avr_unit_n(g, n, out);
+#else
   uint32_t sum = 0;
   for (uint8_t i = 0; i < n; ++i) sum += static_cast<uint32_t>(mul_ss(g[i], g[i]));
   uint8_t k;
@@ -71,11 +82,15 @@ void unit_from_normalized(const int16_t* g, uint8_t n, int16_t* out) {
     const int32_t p = mul_su(g[i], y);
     out[i] = k ? sat16(shr15(p + 0x4000)) : sat16(hi16(p + 0x8000));
   }
+#endif
 }
 
 // Q15 unit vector of int16 counts (negated first when asked; -32768 reads as -32767);
 // false when the vector is zero.
 bool unit3(const int16_t in[3], bool negate, int16_t out[3]) {
+#if defined(__AVR__)
+  return fx_avr_unit3(in, negate, out) != 0;
+#else
   int32_t v[3];
   for (uint8_t i = 0; i < 3; ++i) {
     const int32_t c = in[i] == -32768 ? -32767 : in[i];
@@ -85,6 +100,7 @@ bool unit3(const int16_t in[3], bool negate, int16_t out[3]) {
   if (normalize_n(v, 3, g) == kNoExponent) return false;
   unit_from_normalized(g, 3, out);
   return true;
+#endif
 }
 
 // q / |q| for |q| near 1: |q|^2 from the high (Q14) and low words, then one step of
@@ -128,25 +144,59 @@ bool saturated(const int16_t v[3]) {
 // that avr-gcc keeps its few live values in registers instead of spilling a big frame).
 struct Work {
   int16_t q[4];  // w, x, y, z, Q15
+  int16_t p[4];  // body increment, 2^-S rad
+  int16_t u[4];  // (s, v) / |(s, v)|, Q15: q_dot_eps = q (x) u, (44)
   int16_t r[9];  // R(q) row-major, Q15; row 2 is e_g = R^T d
   int16_t a[3];  // measured gravity direction -f/|f|, Q15
   int16_t m[3];  // measured field direction, Q15
   int16_t e[3];  // e_b = R^T b, Q15
   int32_t v[3];  // e_g x a + e_b x m, Q29
   int32_t s;     // (e_g - d).f_g + (e_b - b).f_b, Q27
-  int16_t u[4];  // (s, v) / |(s, v)|, Q15: q_dot_eps = q (x) u, (44)
-  int16_t p[4];  // body increment, 2^-S rad
 };
+
+#if defined(__AVR__)
+// The assembly kernels' view of the two structures (core/avr/ahrs_fx_avr.h).
+#define FX_AT(T, f, off) static_assert(__builtin_offsetof(T, f) == (off), #f)
+FX_AT(AhrsFx, q_q30, S_Q);
+FX_AT(AhrsFx, gyro_bias_q16, S_BIAS);
+FX_AT(AhrsFx, gyro_resid_q16, S_GRESID);
+FX_AT(AhrsFx, p_resid, S_PRESID);
+FX_AT(AhrsFx, kdt, S_KDT);
+FX_AT(AhrsFx, bdt, S_BDT);
+FX_AT(AhrsFx, zdt, S_ZDT);
+FX_AT(AhrsFx, out_round, S_OUT_ROUND);
+FX_AT(AhrsFx, out_shift, S_OUT_SHIFT);
+FX_AT(AhrsFx, p_max, S_P_MAX);
+FX_AT(Work, q, K_Q);
+FX_AT(Work, r, K_R);
+FX_AT(Work, a, K_A);
+FX_AT(Work, m, K_M);
+FX_AT(Work, e, K_E);
+FX_AT(Work, v, K_V);
+FX_AT(Work, s, K_S);
+FX_AT(Work, u, K_U);
+FX_AT(Work, p, K_P);
+FX_AT(ImuRaw, gyro, RAW_GYRO);
+FX_AT(ImuRaw, accel, RAW_ACCEL);
+FX_AT(ImuRaw, mag, RAW_MAG);
+#undef FX_AT
+static_assert(sizeof(AhrsFx) == 87, "AhrsFx size (ahrs_fx.h)");
+#endif
 
 // R(q) from the Q15 quaternion. Products qa qb, then each entry 2 (P1 -+ P2) or
 // 1 - 2 (P1 + P2): kRot gives the product pairs as index nibbles (w x y z = 0 1 2 3), the
 // two products of each entry, and the kind (bit 7: diagonal, bit 6: minus).
+#if !defined(__AVR__)
 const uint8_t kProd[9] = {0x11, 0x22, 0x33, 0x12, 0x13, 0x23, 0x01, 0x02, 0x03};
 //                       xx    yy    zz    xy    xz    yz    wx    wy    wz
 const uint8_t kRot[9][2] = {{0x81, 2}, {0x43, 8}, {0x04, 7},   // 1-2(yy+zz) 2(xy-wz) 2(xz+wy)
                             {0x03, 8}, {0x80, 2}, {0x45, 6},   // 2(xy+wz) 1-2(xx+zz) 2(yz-wx)
                             {0x44, 7}, {0x05, 6}, {0x80, 1}};  // 2(xz-wy) 2(yz+wx) 1-2(xx+yy)
+#endif
 __attribute__((noinline)) void rotation_rows(Work* k, uint8_t first_row) {
+#if defined(__AVR__)
+  fx_avr_rotation(k, first_row);
+#else
   int32_t pr[9];
   for (uint8_t i = 0; i < 9; ++i) pr[i] = mul_ss(k->q[kProd[i] >> 4], k->q[kProd[i] & 15]);
   for (uint8_t i = static_cast<uint8_t>(3 * first_row); i < 9; ++i) {
@@ -160,8 +210,10 @@ __attribute__((noinline)) void rotation_rows(Work* k, uint8_t first_row) {
     }
     k->r[i] = q30_to_q15(v);
   }
+#endif
 }
 
+#if !defined(__AVR__)
 // v = c x m for Q15 vectors (Q30), halved into Q29 and added to v when `add`.
 __attribute__((noinline)) void cross_into(int32_t* v, const int16_t* c, const int16_t* m, bool add) {
   for (uint8_t i = 0; i < 3; ++i) {
@@ -195,6 +247,9 @@ __attribute__((noinline)) void field_terms(Work* k) {
   k->s += radial_term(k->e, bx, hz, k->m);  // both Q27
 }
 
+#endif
+
+#if !defined(__AVR__)
 // The per-axis p: rate (counts, sigma-delta) times kdt plus the gradient, rounded to
 // int16 with its residue carried (sigma-delta). i = 0 is the scalar part (gradient only).
 __attribute__((noinline)) uint8_t increment(AhrsFx* s, Work* k, const int16_t gyro[3]) {
@@ -227,9 +282,12 @@ __attribute__((noinline)) uint8_t increment(AhrsFx* s, Work* k, const int16_t gy
   return clamped;
 }
 
+#endif
+
 // (42): q <- q + q (x) p (Q15 * 2^-S, shifted to Q30 by S - 15), then |q| = 1. Row i of
 // the Hamilton product is q . t with t_j = +-p_(i xor j); kSigns marks the minus signs.
 const uint16_t kSigns = 0x428E;
+#if !defined(__AVR__)
 __attribute__((noinline)) void integrate(AhrsFx* s, Work* k) {
   uint16_t signs = kSigns;
   for (uint8_t i = 0; i < 4; ++i) {
@@ -243,6 +301,7 @@ __attribute__((noinline)) void integrate(AhrsFx* s, Work* k) {
   }
   normalize_q(s->q_q30);
 }
+#endif
 
 // The per-dt constants, recomputed only when dt changes: p is kept in units of 2^-S rad,
 // S = 30 - sh chosen so that one gyro count is 0.5..1 unit (kdt in [2^15, 2^16)).
@@ -407,29 +466,32 @@ uint8_t ahrs_fx_update(AhrsFx* s, const ImuRaw& raw, uint32_t dt_us) {
   }
 
   Work k;
-  for (uint8_t i = 0; i < 4; ++i) {
-    k.q[i] = q30_to_q15(s->q_q30[i]);
-    k.u[i] = 0;
-  }
+  for (uint8_t i = 0; i < 4; ++i) k.u[i] = 0;
+  if (!accel_ok) flags |= kAhrsAccelRejected;
+  if (dt != s->dt_us) dt_changed(s, dt);
+#if defined(__AVR__)
+  // The stages below in one call of core/avr/ahrs_fx_avr.S, the same integers.
+  const uint8_t mode = static_cast<uint8_t>((accel_ok ? FUSE_ACCEL : 0) | (mag_ok ? FUSE_MAG : 0) |
+                                            (s->zeta_on ? FUSE_ZETA : 0));
+  const uint8_t done = fx_avr_fuse(s, &k, &raw, mode);
+  if (done & FUSE_SLOW) normalize_q(s->q_q30);
+  if (done & FUSE_CLAMPED) flags |= kAhrsDtClamped;
+#else
+  for (uint8_t i = 0; i < 4; ++i) k.q[i] = q30_to_q15(s->q_q30[i]);
   if (accel_ok) {
     unit3(raw.accel, true, k.a);                  // (24)
     rotation_rows(&k, mag_ok ? 0 : 2);            // (25): e_g = row 2
+    if (mag_ok) unit3(raw.mag, false, k.m);       // (28)
     cross_into(k.v, k.r + 6, k.a, false);         // v = e_g x a
     k.s = radial_term(k.r + 6, 0, 32767, k.a);    // (e_g - d).(e_g - a)
-    if (mag_ok) {
-      unit3(raw.mag, false, k.m);                 // (28)
-      field_terms(&k);                            // (45), (46), (29)
-    }
+    if (mag_ok) field_terms(&k);                  // (45), (46), (29)
     int32_t sd = k.s;  // Q27 -> Q29, saturated (|s| <= 8 only in absurd states)
     if (sd > (1L << 29) - 1) sd = (1L << 29) - 1;
     if (sd < -(1L << 29)) sd = -(1L << 29);
     const int32_t g32[4] = {twice(twice(sd)), k.v[0], k.v[1], k.v[2]};
     int16_t gs[4];
-    if (normalize_n(g32, 4, gs) != kNoExponent) unit_from_normalized(gs, 4, k.u);
-  } else {
-    flags |= kAhrsAccelRejected;
+    if (normalize_n(g32, 4, gs) != kNoExponent) unit_from_normalized(gs, 4, k.u);  // (44)
   }
-  if (dt != s->dt_us) dt_changed(s, dt);
   if (s->zeta_on && (k.u[1] | k.u[2] | k.u[3])) {  // (47), (48): bias += zeta 2 u_v dt
     for (uint8_t i = 0; i < 3; ++i) {
       int32_t b = s->gyro_bias_q16[i] + mulhi_round_s16_u32(k.u[i + 1], s->zdt);
@@ -440,6 +502,7 @@ uint8_t ahrs_fx_update(AhrsFx* s, const ImuRaw& raw, uint32_t dt_us) {
   }
   if (increment(s, &k, raw.gyro)) flags |= kAhrsDtClamped;  // (49), (12), (43)
   integrate(s, &k);                                          // (42)
+#endif
   s->flags = static_cast<uint8_t>(flags | keep);
   return s->flags;
 }

@@ -66,7 +66,7 @@ struct AhrsFxSettings {
   int32_t declination_deg_q16;
 };
 
-// The whole filter state; the caller owns it (82 bytes on AVR).
+// The whole filter state; the caller owns it (87 bytes on AVR).
 struct AhrsFx {
   int32_t q_q30[4];
   int32_t gyro_bias_q16[3];

@@ -1,14 +1,14 @@
 #!/usr/bin/env python3
-"""Generates the constants of fx_math.cpp (run: python3 firmware/core/fx_coeffs.py).
+"""Generates the constants of fx_math.cpp and fx_atan.cpp (run: python3 firmware/core/fx_coeffs.py).
 
 - rsqrt seed: 1/sqrt(x) on [0.25, 1) in 8 segments (4 per octave, chosen by the top bits
   of x in Q16), each a line A - B x fitted for minimum relative error; Q14.
 - reciprocal seed: 1/x on [0.5, 1) in 8 equal segments, lines A - B x; Q14.
-- atan: (180/pi) atan(t)/t as a degree-5 polynomial in u = t^2 on [0, 1] (error 2.5e-4 deg
-  times t), c0 pinned to 180/pi in Q10; c1..c5 each in the finest Q format its partial
-  Horner sum fits (Q10..Q13).
+- atan tables (fx_atan.cpp, --atan): (180/pi) atan(t) in degrees Q16 and
+  65535 sqrt((1 + t^2)/2) at the 65 nodes t = i/64, chosen so that linear interpolation
+  between them is minimax (a linear programme; atan(0) pinned to 0 so the axes are exact).
 Run with --constants for the per-range gyro constants of ahrs_fx.cpp.
-The fits are least squares reweighted toward minimax (Lawson's algorithm).
+The seed fits are least squares reweighted toward minimax (Lawson's algorithm).
 """
 import numpy as np
 
@@ -54,6 +54,42 @@ def main():
           % (e, fmt), [round(c * 2 ** q) for c, q in zip(at, fmt)])
 
 
+def minimax_nodes(f, n, rel=False, pin0=False, m=40):
+    """Node values c_0..c_n of the piecewise-linear interpolant of f on [0, 1] (n equal
+    intervals) with the least maximum (relative, with rel) error; c_0 = 0 with pin0."""
+    from scipy.optimize import linprog
+    x = np.concatenate([np.linspace(k / n, (k + 1) / n, m) for k in range(n)])
+    a = np.clip(1 - np.abs(x[:, None] * n - np.arange(n + 1)[None, :]), 0, None)
+    if pin0:
+        a = a[:, 1:]
+    y = f(x)
+    w = 1 / np.abs(y) if rel else np.ones_like(y)
+    aw, yw, one = a * w[:, None], y * w, np.ones((len(x), 1))
+    nv = a.shape[1]
+    cost = np.zeros(nv + 1)
+    cost[-1] = 1  # minimise z subject to |aw c - yw| <= z
+    r = linprog(cost, A_ub=np.block([[aw, -one], [-aw, -one]]), b_ub=np.concatenate([yw, -yw]),
+                bounds=[(None, None)] * nv + [(0, None)], method="highs")
+    c = np.concatenate([[0.0], r.x[:nv]]) if pin0 else r.x[:nv]
+    return np.round(c).astype(np.int64), r.x[-1]
+
+
+def atan_tables():
+    """The tables of fx_atan.cpp: kAtanLo/kAtanHi (atan in deg Q16, low word and high byte)
+    and kNormG (65535 sqrt((1 + t^2)/2)), 65 nodes each."""
+    deg = 180 / np.pi
+    t, e = minimax_nodes(lambda x: deg * np.arctan(x) * 65536, 64, pin0=True)
+    g, eg = minimax_nodes(lambda x: np.sqrt((1 + x * x) / 2) * 65535, 64, rel=True)
+    assert t.max() < 2**24 and np.diff(t).max() < 2**16 and g.max() < 2**16 and np.diff(g).min() >= 0
+    wrap = lambda v: "\n    ".join(", ".join(str(x) for x in v[k:k + 12]) + ","  # noqa: E731
+                                   for k in range(0, len(v), 12))
+    print("// atan, deg Q16: interpolation error %.5f deg (before rounding)" % (e / 65536))
+    print("kAtanLo:\n    " + wrap(t & 0xFFFF))
+    print("kAtanHi:\n    " + wrap(t >> 16))
+    print("// 65535 sqrt((1 + t^2)/2): relative interpolation error %.2e" % eg)
+    print("kNormG:\n    " + wrap(g))
+
+
 def constants():
     """The per-range constants of ahrs_fx.cpp and the default gains of ahrs_fx.h."""
     import math
@@ -67,4 +103,9 @@ def constants():
 
 if __name__ == "__main__":
     import sys
-    constants() if "--constants" in sys.argv else main()
+    if "--constants" in sys.argv:
+        constants()
+    elif "--atan" in sys.argv:
+        atan_tables()
+    else:
+        main()

@@ -1,6 +1,11 @@
-// Fixed-point functions of the filter core; see fx_math.h for the formats. The seed and
-// polynomial constants come from firmware/core/fx_coeffs.py.
+// Fixed-point functions of the filter core; see fx_math.h for the formats. The seed
+// constants come from firmware/core/fx_coeffs.py; atan2 and asin are in fx_atan.cpp.
 #include "core/fx_math.h"
+
+// 1/sqrt seed lines (below); C linkage so that core/avr/ahrs_fx_avr.S reads them too.
+extern "C" const uint16_t fx_rsqrt_seed[16] FX_ROM = {46520, 55269, 42025, 40818, 38629, 31733,
+                                                      35945, 25583, 32894, 19541, 29716, 14431,
+                                                      27315, 11219, 25417, 9045};
 
 namespace fx {
 
@@ -96,12 +101,8 @@ uint32_t shr_var(uint32_t x, uint8_t n) {
 }
 
 // Seed lines A - B x (A, B in Q14) of 1/sqrt(x) on [0.25, 1) in 8 segments (4 per octave,
-// by the top bits of x in Q16), error 2.6e-3; and of 1/x on [0.5, 1) in 8 equal segments,
-// error 2e-3 (firmware/core/fx_coeffs.py).
-const uint16_t kRsqrtSeed[16] FX_ROM = {46520, 55269, 42025, 40818, 38629, 31733, 35945, 25583,
-                                        32894, 19541, 29716, 14431, 27315, 11219, 25417, 9045};
-const uint16_t kRecipSeed[16] FX_ROM = {61808, 58179, 55279, 46555, 50000, 38098, 45642, 31753,
-                                        41983, 26870, 38868, 23034, 36183, 19964, 33846, 17469};
+// by the top bits of x in Q16), error 2.6e-3 (firmware/core/fx_coeffs.py): fx_rsqrt_seed.
+const uint16_t* const kRsqrtSeed = fx_rsqrt_seed;
 
 uint16_t seed_q14(const uint16_t* table, uint8_t i, uint16_t x16) {
   const uint16_t a = rom_u16(table + 2 * i), b = rom_u16(table + 2 * i + 1);
@@ -139,44 +140,6 @@ uint8_t normalize_even(uint32_t* n) {
 FX_INLINE uint16_t round_hi16(uint32_t n) {
   return n >= 0xFFFF8000u ? static_cast<uint16_t>(0xFFFFu) : hi16u(n + 0x8000u);
 }
-
-// (a * b) >> 16 rounded, a signed 32, b unsigned 16.
-FX_INLINE int32_t mulhi_round_s32_u16(int32_t a, uint16_t b) {
-  return mul_su(hi16(a), b) + static_cast<int32_t>((mul_uu(static_cast<uint16_t>(a), b) + 0x8000u) >> 16);
-}
-
-// x in Q26 degrees (unsigned) -> Q16, rounded.
-FX_INLINE int32_t q26_to_deg_q16(uint32_t x) {
-  uint32_t v = x + 0x200u;
-  v >>= 8;
-  FX_BARRIER(v);
-  v >>= 1;
-  FX_BARRIER(v);
-  return static_cast<int32_t>(v >> 1);
-}
-
-const uint16_t kC0Q10 = 58671;  // 180/pi, Q10: c0 of both polynomials (fx_coeffs.py)
-
-// (180/pi) atan(t) for t in [0, 1] (Q16): t (c0 + u Q(u)), u = t^2, Q in Horner form with
-// c5..c1 in Q13, Q13, Q12, Q11, Q10 (fx_coeffs.py): each step c + (u acc) >> (16 + drop),
-// rounded, drop being the step to a coarser format; t u Q in 32 bits.
-const uint16_t kAtanPoly[5] FX_ROM = {static_cast<uint16_t>(-6902), 28513,
-                                      static_cast<uint16_t>(-29184), 23104,
-                                      static_cast<uint16_t>(-19548)};
-int32_t atan_deg_q16(uint16_t t, uint16_t u) {
-  int16_t acc = static_cast<int16_t>(rom_u16(kAtanPoly));
-  for (uint8_t i = 1; i < 5; ++i) {
-    const int32_t p = mul_su(acc, u);
-    const int16_t c = static_cast<int16_t>(rom_u16(kAtanPoly + i));
-    acc = static_cast<int16_t>(c + (i == 1 ? hi16(p + 0x8000) : hi16(p + 0x10000L) >> 1));
-  }
-  const int32_t tail = mulhi_round_s32_u16(mul_su(acc, u), t);  // t u Q < 0, Q26
-  // t c0 + t u Q is below 45 deg, 3.02e9 in Q26: an unsigned sum (tail wraps exactly).
-  return q26_to_deg_q16(mul_uu(t, kC0Q10) + static_cast<uint32_t>(tail));
-}
-
-const int32_t kDeg90 = 90L << 16;
-const int32_t kDeg180 = 180L << 16;
 
 }  // namespace
 
@@ -318,60 +281,6 @@ uint16_t sqrt_q30_to_q15(uint32_t n) {
   // sqrt(n) = sqrt(x) 2^(16 - k): Q31 -> >> (15 + k), rounded.
   uint32_t s = (shr_var(r, static_cast<uint8_t>(14 + k)) + 1) >> 1;
   return s > 0xFFFFu ? static_cast<uint16_t>(0xFFFFu) : static_cast<uint16_t>(s);
-}
-
-int32_t atan2_deg_q16(int32_t y, int32_t x, Atan2Norm* n) {
-  uint32_t ax = x < 0 ? 0u - static_cast<uint32_t>(x) : static_cast<uint32_t>(x);
-  uint32_t ay = y < 0 ? 0u - static_cast<uint32_t>(y) : static_cast<uint32_t>(y);
-  bool swap = ay > ax;
-  if (swap) {
-    uint32_t t = ax;
-    ax = ay;
-    ay = t;
-  }
-  uint16_t u = 0;
-  int32_t a = 0;
-  if (n) n->max = ax;
-  if (ax != 0) {
-    // ax -> [2^31, 2^32), ay with it (no bits lost).
-    while (ax < (1ul << 24)) {
-      ax <<= 8;
-      ay <<= 8;
-    }
-    while (!(ax & 0x80000000ul)) {
-      ax <<= 1;
-      ay <<= 1;
-    }
-    uint16_t x16 = round_hi16(ax);                     // x in [0.5, 1), Q16
-    // r = 1/(2x) in Q16: seed (Q15, error 2e-3) then r += r (1 - 2 x r) (error 4e-6).
-    uint32_t r0 = static_cast<uint32_t>(seed_q14(kRecipSeed, static_cast<uint8_t>((x16 >> 12) & 7u), x16)) * 2u;
-    if (r0 > 0xFFFFu) r0 = 0xFFFFu;
-    uint16_t r = static_cast<uint16_t>(r0);
-    int32_t e = static_cast<int32_t>(0u - (mul_uu(x16, r) << 1));  // 1 - 2 x r, Q32
-    int32_t e24 = e >> 8;
-    int16_t e16 = sat16(e24);
-    int32_t rr = static_cast<int32_t>(r) + ((mul_su(e16, r) >> 16) >> 8);
-    if (rr > 0xFFFF) rr = 0xFFFF;
-    r = static_cast<uint16_t>(rr);
-    // t = ay / ax = (ay / 2^32) 2 r, in Q16.
-    uint32_t t32 = shr15u(mulhi_u32_u16(ay, r) + 0x4000u);
-    uint16_t t = t32 > 0xFFFFu ? static_cast<uint16_t>(0xFFFFu) : static_cast<uint16_t>(t32);
-    u = round_hi16(mul_uu(t, t));
-    a = atan_deg_q16(t, u);
-    if (swap) a = kDeg90 - a;
-    if (x < 0) a = kDeg180 - a;
-    if (y < 0 && a != kDeg180) a = -a;  // (-180, 180]
-  }
-  // 1/sqrt((1 + u)/2) = sqrt(2) max(|x|, |y|) / |(x, y)|, Q15
-  if (n) n->k = rsqrt_core_q15(static_cast<uint16_t>((0x10000ul + u) >> 1));
-  return a;
-}
-
-int32_t asin_deg_q16(int16_t s_q15) {
-  // asin(s) = atan2(s, sqrt(1 - s^2)); (1 - s)(1 + s) exactly, in Q30
-  const int32_t s = s_q15;
-  const uint32_t c2 = static_cast<uint32_t>(32768L - s) * static_cast<uint32_t>(32768L + s);
-  return atan2_deg_q16(s, sqrt_q30_to_q15(c2));
 }
 
 }  // namespace fx

@@ -1,5 +1,5 @@
 // Fixed-point primitives of the filter core: exact 16 x 16 multiplies, cheap shifts,
-// reciprocal square root, square root, atan2 and asin. Portable C++11; on AVR the three
+// reciprocal square root, square root (fx_math.cpp), atan2 and asin (fx_atan.cpp). Portable C++11; on AVR the three
 // multiplies are inline assembly (MUL/MULS/MULSU, 19 cycles instead of a ~44-cycle libgcc
 // call) and give bit-identical results to the portable fallback because both are exact.
 //
@@ -210,13 +210,16 @@ uint16_t sqrt_q30_to_q15(uint32_t n);
 
 
 
+// --- functions (fx_atan.cpp) -------------------------------------------------------------
+
 // atan2(y, x) in degrees Q16.16, in (-180, 180]; any int32 inputs (a common scale does not
-// matter); atan2(0, 0) = 0. Error < 0.003 deg. With n, also the length of (x, y) from the
-// ratio atan2 computes anyway: |(x, y)| = n->max sqrt(2) / n->k, n->max = max(|x|, |y|),
-// n->k = 1/sqrt((1 + t^2)/2) in Q15 ([32768, 46341], relative error < 3e-5; t = 0 for (0, 0)).
+// matter); atan2(0, 0) = 0. Error < 0.0012 deg. With n, also the length of (x, y) up to a
+// common factor, from the ratio atan2 computes anyway: |(x, y)| = n->max n->g sqrt(2) / 65535,
+// n->max = max(|x|, |y|), n->g = 65535 sqrt((1 + t^2)/2) ([46340, 65535], relative error
+// < 3e-5; t = min/max, 0 for (0, 0)).
 struct Atan2Norm {
   uint32_t max;
-  uint16_t k;
+  uint16_t g;
 };
 int32_t atan2_deg_q16(int32_t y, int32_t x, Atan2Norm* n = 0);
 
@@ -224,6 +227,8 @@ int32_t atan2_deg_q16(int32_t y, int32_t x, Atan2Norm* n = 0);
 // < 0.003 deg (near |s| = 1 the Q15 input itself is coarse: one step moves the angle by
 // up to 0.45 deg there).
 int32_t asin_deg_q16(int16_t s_q15);
+
+// --- more functions (fx_math.cpp) ----------------------------------------------------------
 
 // x >> n (floor) for any n < 32, whole bytes first.
 int32_t shr_n(int32_t x, uint8_t n);

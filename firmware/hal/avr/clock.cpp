@@ -35,10 +35,14 @@ namespace fx {
 namespace hal {
 
 uint16_t stack_free() {
+  // Counted up from .bss, at most kStackScanMax bytes: STATUS calls this every second, and
+  // the Mega's 6 KB of free RAM took 4.5 ms to count, longer than a 250 Hz sample period.
   const uint8_t* p = &__heap_start;
-  uint16_t n = 0;
-  while (p[n] == kPaint && p + n < reinterpret_cast<uint8_t*>(SP)) ++n;
-  return n;
+  const uint8_t* end = reinterpret_cast<const uint8_t*>(SP);
+  if (end > p + kStackScanMax) end = p + kStackScanMax;
+  const uint8_t* q = p;
+  while (q < end && *q == kPaint) ++q;
+  return static_cast<uint16_t>(q - p);
 }
 
 

@@ -12,7 +12,9 @@ void clock_init();
 uint32_t micros();
 
 // Least free RAM since boot: bytes between the end of .bss and the stack that the stack has
-// never reached (RAM is painted with a pattern at reset).
+// never reached (RAM is painted with a pattern at reset), counted up to kStackScanMax: that
+// value means at least as much (the Uno's whole stack region is smaller).
+constexpr uint16_t kStackScanMax = 1024;
 uint16_t stack_free();
 
 // Benchmark probes: the emulator times the cycles between a probe's start and end write to

@@ -1,0 +1,1879 @@
+; AVR assembly of the fixed-point filter's per-sample kernels (core/ahrs_fx.cpp).
+;
+; Each routine here computes exactly what the portable C++ beside its call site in
+; core/ahrs_fx.cpp computes: same integer operations, same roundings, same saturations.
+; The C++ is the definition (the host twin runs it); tests/test_twin.py checks the two bit
+; for bit on 10,000 samples with extreme inputs. Structure offsets are checked by
+; static_asserts in ahrs_fx.cpp.
+;
+; avr-gcc ABI: arguments in r24:r25, r22:r23, ...; r18-r27, r30, r31 and r0 free;
+; r2-r17, r28, r29 saved here; r1 is zero on return.
+
+#include "core/avr/ahrs_fx_avr.h"
+
+#define ZERO r15                ; a register kept at 0 (r1 takes the products)
+
+; acc += x y, x = xh:xl and y = yh:yl signed 16 bit (x and y in r16-r23), acc 32 bit.
+; mulsu leaves the sign of its 16-bit product in C: "sbc top, ZERO" extends it first.
+.macro MACC a0, a1, a2, a3, xl, xh, yl, yh
+  muls  \xh, \yh
+  add   \a2, r0
+  adc   \a3, r1
+  mul   \xl, \yl
+  add   \a0, r0
+  adc   \a1, r1
+  adc   \a2, ZERO
+  adc   \a3, ZERO
+  mulsu \xh, \yl
+  sbc   \a3, ZERO
+  add   \a1, r0
+  adc   \a2, r1
+  adc   \a3, ZERO
+  mulsu \yh, \xl
+  sbc   \a3, ZERO
+  add   \a1, r0
+  adc   \a2, r1
+  adc   \a3, ZERO
+.endm
+
+; acc -= x y
+.macro MSCC a0, a1, a2, a3, xl, xh, yl, yh
+  muls  \xh, \yh
+  sub   \a2, r0
+  sbc   \a3, r1
+  mul   \xl, \yl
+  sub   \a0, r0
+  sbc   \a1, r1
+  sbc   \a2, ZERO
+  sbc   \a3, ZERO
+  mulsu \xh, \yl
+  adc   \a3, ZERO
+  sub   \a1, r0
+  sbc   \a2, r1
+  sbc   \a3, ZERO
+  mulsu \yh, \xl
+  adc   \a3, ZERO
+  sub   \a1, r0
+  sbc   \a2, r1
+  sbc   \a3, ZERO
+.endm
+
+.macro PUSH_ALL
+  push r2
+  push r3
+  push r4
+  push r5
+  push r6
+  push r7
+  push r8
+  push r9
+  push r10
+  push r11
+  push r12
+  push r13
+  push r14
+  push r15
+  push r16
+  push r17
+  push r28
+  push r29
+.endm
+
+.macro POP_ALL
+  pop r29
+  pop r28
+  pop r17
+  pop r16
+  pop r15
+  pop r14
+  pop r13
+  pop r12
+  pop r11
+  pop r10
+  pop r9
+  pop r8
+  pop r7
+  pop r6
+  pop r5
+  pop r4
+  pop r3
+  pop r2
+.endm
+
+; r2-r5 = (r2-r5 + out_round) >> out_shift, or * 2 when out_shift < 0 (r20 = out_shift,
+; r16-r19 = out_round); then the int32 at Y += r2-r5. Clobbers r26, r27.
+.type out_add, @function
+out_add:
+  tst   r20
+  brmi  5f
+  add   r2, r16
+  adc   r3, r17
+  adc   r4, r18
+  adc   r5, r19
+  mov   r26, r20
+1:
+  cpi   r26, 8
+  brlo  2f
+  mov   r2, r3
+  mov   r3, r4
+  mov   r4, r5
+  lsl   r5
+  sbc   r5, r5
+  subi  r26, 8
+  rjmp  1b
+2:
+  tst   r26
+  breq  6f
+3:
+  asr   r5
+  ror   r4
+  ror   r3
+  ror   r2
+  dec   r26
+  brne  3b
+  rjmp  6f
+5:
+  lsl   r2
+  rol   r3
+  rol   r4
+  rol   r5
+6:
+  ld    r27, Y
+  add   r27, r2
+  st    Y, r27
+  ldd   r27, Y+1
+  adc   r27, r3
+  std   Y+1, r27
+  ldd   r27, Y+2
+  adc   r27, r4
+  std   Y+2, r27
+  ldd   r27, Y+3
+  adc   r27, r5
+  std   Y+3, r27
+  ret
+.size out_add, .-out_add
+
+; From the int32 q at Y: h = hi16(q + 0x8000) into r16:r17, l = its low word into r18:r19;
+; n28 (r2-r5) += h h, hl (r6-r9) += h l.
+.type split_acc, @function
+split_acc:
+  ld    r18, Y
+  ldd   r19, Y+1
+  ldd   r16, Y+2
+  ldd   r17, Y+3
+  mov   r26, r19
+  subi  r26, 0x80               ; carry out of bit 15 of q + 0x8000 when bit 15 is set
+  brcs  1f
+  subi  r16, 0xFF               ; + 1
+  sbci  r17, 0xFF
+1:
+  MACC  r2, r3, r4, r5, r16, r17, r16, r17
+  MACC  r6, r7, r8, r9, r16, r17, r18, r19
+  ret
+.size split_acc, .-split_acc
+
+; The int32 at Y += (h c + 0x80) >> 8, h in r16:r17, c in r18:r19. Clobbers r2-r5, r26, r27.
+.type correct_q, @function
+correct_q:
+  clr   r2
+  clr   r3
+  movw  r4, r2
+  MACC  r2, r3, r4, r5, r16, r17, r18, r19
+  ldi   r26, 0x80
+  add   r2, r26
+  adc   r3, ZERO
+  adc   r4, ZERO
+  adc   r5, ZERO
+  clr   r26
+  sbrc  r5, 7
+  com   r26             ; the sign byte of (acc + 0x80) >> 8
+  ld    r27, Y
+  add   r27, r3
+  st    Y, r27
+  ldd   r27, Y+1
+  adc   r27, r4
+  std   Y+1, r27
+  ldd   r27, Y+2
+  adc   r27, r5
+  std   Y+2, r27
+  ldd   r27, Y+3
+  adc   r27, r26
+  std   Y+3, r27
+  ret
+.size correct_q, .-correct_q
+
+; acc op= (r16:r17) p[off / 2] (Z = k)
+.macro PTERM op, a0, a1, a2, a3, off
+  ldd   r18, Z+K_P+\off
+  ldd   r19, Z+K_P+\off+1
+  \op  \a0, \a1, \a2, \a3, r16, r17, r18, r19
+.endm
+
+; integrate_body (s r24:r25, k r22:r23) -> r24
+; (42) q <- q + q (x) p, shifted to Q30, then the small-step renormalisation of
+; normalize_q's first pass. Returns 1 (without renormalising) when |q|^2 - 1 is too large
+; for it: the caller then runs normalize_q.
+.type integrate_body, @function
+integrate_body:
+  movw  r28, r24                ; Y = s
+  movw  r30, r22                ; Z = k
+  clr   ZERO
+  clr   r2
+  clr   r3
+  movw  r4, r2
+  movw  r6, r2
+  movw  r8, r2
+  movw  r10, r2
+  movw  r12, r2
+  movw  r22, r2
+  movw  r24, r2
+  ; acc0 r2-r5 (w'), acc1 r6-r9 (x'), acc2 r10-r13 (y'), acc3 r22-r25 (z')
+  ; w
+  ldd   r16, Z+K_Q+0
+  ldd   r17, Z+K_Q+1
+  PTERM MACC, r2, r3, r4, r5, 0          ; w' += w p0
+  PTERM MACC, r6, r7, r8, r9, 2          ; x' += w p1
+  PTERM MACC, r10, r11, r12, r13, 4      ; y' += w p2
+  PTERM MACC, r22, r23, r24, r25, 6      ; z' += w p3
+  ; x
+  ldd   r16, Z+K_Q+2
+  ldd   r17, Z+K_Q+3
+  PTERM MACC, r6, r7, r8, r9, 0          ; x' += x p0
+  PTERM MSCC, r2, r3, r4, r5, 2          ; w' -= x p1
+  PTERM MACC, r22, r23, r24, r25, 4      ; z' += x p2
+  PTERM MSCC, r10, r11, r12, r13, 6      ; y' -= x p3
+  ; y
+  ldd   r16, Z+K_Q+4
+  ldd   r17, Z+K_Q+5
+  PTERM MACC, r10, r11, r12, r13, 0      ; y' += y p0
+  PTERM MSCC, r22, r23, r24, r25, 2      ; z' -= y p1
+  PTERM MSCC, r2, r3, r4, r5, 4          ; w' -= y p2
+  PTERM MACC, r6, r7, r8, r9, 6          ; x' += y p3
+  ; z
+  ldd   r16, Z+K_Q+6
+  ldd   r17, Z+K_Q+7
+  PTERM MACC, r22, r23, r24, r25, 0      ; z' += z p0
+  PTERM MACC, r10, r11, r12, r13, 2      ; y' += z p1
+  PTERM MSCC, r6, r7, r8, r9, 4          ; x' -= z p2
+  PTERM MSCC, r2, r3, r4, r5, 6          ; w' -= z p3
+  ; to Q30 and into the state
+  movw  r30, r28
+  adiw  r30, 63                 ; (ldd reaches 63 bytes)
+  ldd   r20, Z+S_OUT_SHIFT-63
+  ldd   r16, Z+S_OUT_ROUND-63+0
+  ldd   r17, Z+S_OUT_ROUND-63+1
+  ldd   r18, Z+S_OUT_ROUND-63+2
+  ldd   r19, Z+S_OUT_ROUND-63+3
+  rcall out_add                 ; Y = &q[0]
+  adiw  r28, 4
+  movw  r2, r6
+  movw  r4, r8
+  rcall out_add
+  adiw  r28, 4
+  movw  r2, r10
+  movw  r4, r12
+  rcall out_add
+  adiw  r28, 4
+  movw  r2, r22
+  movw  r4, r24
+  rcall out_add
+  sbiw  r28, 12
+
+  ; |q|^2 - 1 = sum h^2 + (sum h l) / 2^15 - 1 (Q28): n28 in r2-r5, hl in r6-r9
+  clr   r2
+  clr   r3
+  movw  r4, r2
+  movw  r6, r2
+  movw  r8, r2
+  rcall split_acc
+  movw  r10, r16                ; h0
+  adiw  r28, 4
+  rcall split_acc
+  movw  r12, r16                ; h1
+  adiw  r28, 4
+  rcall split_acc
+  movw  r22, r16                ; h2
+  adiw  r28, 4
+  rcall split_acc
+  movw  r24, r16                ; h3
+  sbiw  r28, 12
+  ; e = n28 + floor(hl / 2^15) - 2^28
+  lsl   r7
+  rol   r8
+  rol   r9
+  sbc   r20, r20                ; sign of hl
+  add   r2, r8
+  adc   r3, r9
+  adc   r4, r20
+  adc   r5, r20
+  ldi   r26, 0x10
+  sub   r5, r26
+  ; |e| <= 2^20?
+  tst   r5
+  breq  .Lpos
+  mov   r26, r5
+  cpi   r26, 0xFF
+  brne  .Lslow
+  mov   r26, r4
+  cpi   r26, 0xF0
+  brlo  .Lslow
+  rjmp  .Lsmall
+.Lpos:
+  mov   r26, r4
+  cpi   r26, 0x10
+  brlo  .Lsmall
+  brne  .Lslow
+  or    r3, r2                  ; e = 0x0010xxxx: only 0x00100000 itself passes
+  brne  .Lslow                  ; (else r2 = r3 = 0 still)
+  rjmp  .Lsmall
+.Lslow:
+  ldi   r24, 1
+  rjmp  .Lret
+.Lsmall:
+  ; e31 = 8 e in r2-r5
+  lsl   r2
+  rol   r3
+  rol   r4
+  rol   r5
+  lsl   r2
+  rol   r3
+  rol   r4
+  rol   r5
+  lsl   r2
+  rol   r3
+  rol   r4
+  rol   r5
+  ; e16 = hi16(2 e31 + 0x8000) in r16:r17
+  movw  r16, r4
+  mov   r26, r3
+  lsl   r26
+  rol   r16
+  rol   r17
+  subi  r26, 0x80
+  brcs  8f
+  subi  r16, 0xFF
+  sbci  r17, 0xFF
+8:
+  ; t = (((e16^2 + 0x80) >> 8) * 3) >> 3 in r18:r19 (0 .. 96)
+  movw  r6, r2                  ; (r6-r9 free: keep e31's low bytes aside)
+  movw  r8, r4
+  clr   r2
+  clr   r3
+  movw  r4, r2
+  MACC  r2, r3, r4, r5, r16, r17, r16, r17
+  ldi   r26, 0x80
+  add   r2, r26
+  adc   r3, ZERO
+  adc   r4, ZERO                ; u = r4:r3 (<= 256)
+  mov   r18, r3
+  mov   r19, r4
+  lsl   r18
+  rol   r19
+  add   r18, r3
+  adc   r19, r4                 ; 3u
+  lsr   r19
+  ror   r18
+  lsr   r19
+  ror   r18
+  lsr   r19
+  ror   r18
+  ; w = (e31 + 0x80) >> 8, 24 bit, in r7:r8:r9 after the add
+  ldi   r26, 0x80
+  add   r6, r26
+  adc   r7, ZERO
+  adc   r8, ZERO
+  adc   r9, ZERO
+  ; c = sat16(t - w): 24-bit difference r18:r19:r20
+  clr   r20
+  sub   r18, r7
+  sbc   r19, r8
+  sbc   r20, r9
+  ; fits int16 when r20 is the sign extension of r19
+  mov   r26, r19
+  lsl   r26
+  sbc   r26, r26
+  cp    r26, r20
+  breq  9f
+  ldi   r18, 0xFF
+  ldi   r19, 0x7F
+  tst   r20
+  brpl  9f
+  ldi   r18, 0x00
+  ldi   r19, 0x80
+9:
+  movw  r16, r10
+  rcall correct_q
+  adiw  r28, 4
+  movw  r16, r12
+  rcall correct_q
+  adiw  r28, 4
+  movw  r16, r22
+  rcall correct_q
+  adiw  r28, 4
+  movw  r16, r24
+  rcall correct_q
+  ldi   r24, 0
+.Lret:
+  ret
+.size integrate_body, .-integrate_body
+
+
+; acc = x y (signed 16 x 16), a0 even.
+.macro MULSS a0, a1, a2, a3, xl, xh, yl, yh
+  muls  \xh, \yh
+  movw  \a2, r0
+  mul   \xl, \yl
+  movw  \a0, r0
+  mulsu \xh, \yl
+  sbc   \a3, ZERO
+  add   \a1, r0
+  adc   \a2, r1
+  adc   \a3, ZERO
+  mulsu \yh, \xl
+  sbc   \a3, ZERO
+  add   \a1, r0
+  adc   \a2, r1
+  adc   \a3, ZERO
+.endm
+
+; r24:r25 = q30_to_q15(r24-r27) (fx_math.cpp): round(v / 2^15), saturated. 2x doubles
+; v first (twice(): the caller's v fits). Clobbers r26, r27.
+.type q15_of_2x, @function
+q15_of_2x:
+  lsl   r24
+  rol   r25
+  rol   r26
+  rol   r27
+.size q15_of_2x, .-q15_of_2x
+.type q15_of, @function
+q15_of:
+  subi  r25, 0xC0               ; v + 0x4000 (as v - 0xFFFFC000); V on signed overflow
+  sbci  r26, 0xFF
+  sbci  r27, 0xFF
+  brvs  2f
+  lsl   r25                     ; bits 30..15 into r27:r26, bit 31 into C
+  rol   r26
+  rol   r27
+  brcs  1f
+  sbrc  r27, 7
+  rjmp  2f                      ; >= 2^30: +1 saturates
+  movw  r24, r26
+  ret
+1:
+  sbrs  r27, 7
+  rjmp  3f                      ; < -2^30
+  movw  r24, r26
+  ret
+2:
+  ldi   r24, 0xFF
+  ldi   r25, 0x7F
+  ret
+3:
+  ldi   r24, 0x00
+  ldi   r25, 0x80
+  ret
+
+; r24-r27 = A -+ B (A r2-r5, B r6-r9)
+.macro SUM_AB
+  movw  r24, r2
+  movw  r26, r4
+  add   r24, r6
+  adc   r25, r7
+  adc   r26, r8
+  adc   r27, r9
+.endm
+.macro DIFF_AB
+  movw  r24, r2
+  movw  r26, r4
+  sub   r24, r6
+  sbc   r25, r7
+  sbc   r26, r8
+  sbc   r27, r9
+.endm
+.macro STORE_R i
+  std   Z+K_R+2*\i, r24
+  std   Z+K_R+2*\i+1, r25
+.endm
+; r24-r27 = 2^30 - 2 (r24-r27), then entry i
+.macro DIAG i
+  lsl   r24
+  rol   r25
+  rol   r26
+  rol   r27
+  com   r24
+  com   r25
+  com   r26
+  com   r27
+  subi  r24, 0xFF
+  sbci  r25, 0xFF
+  sbci  r26, 0xFF
+  sbci  r27, 0xFF - 0x40        ; + 1 + 2^30
+  rcall q15_of
+  STORE_R \i
+.endm
+.size q15_of, .-q15_of
+
+; void fx_avr_q15(const int32_t q_q30[4], int16_t q15[4]): q15[i] = q30_to_q15(q_q30[i])
+.global fx_avr_q15
+.type fx_avr_q15, @function
+fx_avr_q15:
+  movw  r26, r24
+  movw  r30, r22
+  ldi   r18, 4
+1:
+  ld    r24, X+
+  ld    r25, X+
+  ld    r20, X+
+  ld    r21, X+
+  push  r27
+  push  r26
+  movw  r26, r20
+  rcall q15_of
+  pop   r26
+  pop   r27
+  st    Z+, r24
+  st    Z+, r25
+  dec   r18
+  brne  1b
+  ret
+.size fx_avr_q15, .-fx_avr_q15
+
+; void fx_avr_rotation(Work* k, uint8_t first_row): rotation_rows (ahrs_fx.cpp): the rows
+; of R(q) from first_row (0 or 2) on, from the Q15 quaternion k->q.
+.global fx_avr_rotation
+.type fx_avr_rotation, @function
+fx_avr_rotation:
+  PUSH_ALL
+  rcall rotation_body
+  clr   r1
+  POP_ALL
+  ret
+.size fx_avr_rotation, .-fx_avr_rotation
+.type rotation_body, @function
+rotation_body:
+  movw  r30, r24                ; Z = k
+  mov   r14, r22                ; first_row
+  clr   ZERO
+  ldd   r16, Z+K_Q+0            ; w
+  ldd   r17, Z+K_Q+1
+  ldd   r18, Z+K_Q+2            ; x
+  ldd   r19, Z+K_Q+3
+  ldd   r20, Z+K_Q+4            ; y
+  ldd   r21, Z+K_Q+5
+  ldd   r22, Z+K_Q+6            ; z
+  ldd   r23, Z+K_Q+7
+  tst   r14
+  brne  1f
+  MULSS r2, r3, r4, r5, r18, r19, r20, r21          ; xy
+  MULSS r6, r7, r8, r9, r16, r17, r22, r23          ; wz
+  DIFF_AB
+  rcall q15_of_2x
+  STORE_R 1                                         ; 2 (xy - wz)
+  SUM_AB
+  rcall q15_of_2x
+  STORE_R 3                                         ; 2 (xy + wz)
+1:
+  MULSS r2, r3, r4, r5, r18, r19, r22, r23          ; xz
+  MULSS r6, r7, r8, r9, r16, r17, r20, r21          ; wy
+  DIFF_AB
+  rcall q15_of_2x
+  STORE_R 6                                         ; 2 (xz - wy)
+  tst   r14
+  brne  2f
+  SUM_AB
+  rcall q15_of_2x
+  STORE_R 2                                         ; 2 (xz + wy)
+2:
+  MULSS r2, r3, r4, r5, r20, r21, r22, r23          ; yz
+  MULSS r6, r7, r8, r9, r16, r17, r18, r19          ; wx
+  SUM_AB
+  rcall q15_of_2x
+  STORE_R 7                                         ; 2 (yz + wx)
+  tst   r14
+  brne  3f
+  DIFF_AB
+  rcall q15_of_2x
+  STORE_R 5                                         ; 2 (yz - wx)
+3:
+  MULSS r2, r3, r4, r5, r18, r19, r18, r19          ; xx
+  MULSS r6, r7, r8, r9, r20, r21, r20, r21          ; yy
+  SUM_AB
+  DIAG  8                                           ; 1 - 2 (xx + yy)
+  tst   r14
+  brne  4f
+  MULSS r10, r11, r12, r13, r22, r23, r22, r23      ; zz
+  movw  r24, r6
+  movw  r26, r8
+  add   r24, r10
+  adc   r25, r11
+  adc   r26, r12
+  adc   r27, r13
+  DIAG  0                                           ; 1 - 2 (yy + zz)
+  movw  r24, r2
+  movw  r26, r4
+  add   r24, r10
+  adc   r25, r11
+  adc   r26, r12
+  adc   r27, r13
+  DIAG  4                                           ; 1 - 2 (xx + zz)
+4:
+  ret
+.size rotation_body, .-rotation_body
+
+; p = a b, unsigned 16 x 16 (p0 even)
+.macro UMUL p0, p1, p2, p3, al, ah, bl, bh
+  mul   \al, \bl
+  movw  \p0, r0
+  mul   \ah, \bh
+  movw  \p2, r0
+  mul   \ah, \bl
+  add   \p1, r0
+  adc   \p2, r1
+  adc   \p3, ZERO
+  mul   \al, \bh
+  add   \p1, r0
+  adc   \p2, r1
+  adc   \p3, ZERO
+.endm
+
+; r24:r25 = rsqrt_core_q15(r24:r25) (fx_math.cpp): the seed line of fx_rsqrt_seed, doubled
+; and clamped, then y (3 - x y^2) / 2 with its products exact (mulhi_u32_u16).
+; Clobbers r6-r13, r18-r27, r30, r31, r0, r1; needs ZERO = 0.
+.type rsqrt16, @function
+rsqrt16:
+  movw  r26, r24                ; X = x16
+  mov   r30, r25
+  lsr   r30
+  lsr   r30
+  sbrs  r25, 7
+  rjmp  1f
+  lsr   r30                     ; x >= 0.5: segment 4 + ((x16 >> 13) & 3)
+  andi  r30, 0x0C
+  subi  r30, -16
+  rjmp  2f
+1:
+  andi  r30, 0x0C               ; segment (x16 >> 12) & 3
+2:
+  clr   r31
+  subi  r30, lo8(-(fx_rsqrt_seed))
+  sbci  r31, hi8(-(fx_rsqrt_seed))
+  lpm   r18, Z+
+  lpm   r19, Z+
+  lpm   r20, Z+
+  lpm   r21, Z
+  UMUL  r22, r23, r24, r25, r20, r21, r26, r27      ; B x
+  sub   r18, r24
+  sbc   r19, r25                                    ; seed = A - hi16(B x)
+  lsl   r18
+  rol   r19
+  brcc  3f
+  ldi   r18, 0xFF                                   ; 2 seed > 0xFFFF: clamped
+  ldi   r19, 0xFF
+3:
+  UMUL  r22, r23, r24, r25, r18, r19, r18, r19      ; y^2
+  UMUL  r6, r7, r8, r9, r22, r23, r26, r27          ; lo16(y^2) x
+  UMUL  r10, r11, r12, r13, r24, r25, r26, r27      ; hi16(y^2) x
+  add   r10, r8
+  adc   r11, r9
+  adc   r12, ZERO
+  adc   r13, ZERO                                   ; t = x y^2, Q30
+  ldi   r22, 0
+  ldi   r23, 0
+  ldi   r24, 0
+  ldi   r25, 0xC0
+  sub   r22, r10
+  sbc   r23, r11
+  sbc   r24, r12
+  sbc   r25, r13                                    ; h = 3 - x y^2, Q30
+  UMUL  r6, r7, r8, r9, r22, r23, r18, r19          ; lo16(h) y
+  UMUL  r10, r11, r12, r13, r24, r25, r18, r19      ; hi16(h) y
+  add   r10, r8
+  adc   r11, r9
+  adc   r12, ZERO
+  adc   r13, ZERO
+  ldi   r20, 0x40
+  add   r11, r20
+  adc   r12, ZERO
+  adc   r13, ZERO                                   ; + 0x4000
+  lsl   r11
+  rol   r12
+  rol   r13                                         ; >> 15: r13:r12, bit 31 in C
+  brcc  4f
+  ldi   r24, 0xFF
+  ldi   r25, 0xFF
+  ret
+4:
+  movw  r24, r12
+  ret
+.size rsqrt16, .-rsqrt16
+
+; The body of unit_from_normalized (ahrs_fx.cpp): Y = g, r14 = n, r16:r17 = out (out may
+; equal g: each g[i] is read before out[i] is written). ZERO = 0. Clobbers r2-r13,
+; r16-r27, r30, r31, T.
+.type unit_core, @function
+unit_core:
+  clr   r2
+  clr   r3
+  movw  r4, r2
+  mov   r20, r14
+  movw  r30, r28
+1:
+  ld    r18, Z+
+  ld    r19, Z+
+  MACC  r2, r3, r4, r5, r18, r19, r18, r19
+  dec   r20
+  brne  1b                      ; sum g^2, in [2^28, 2^32)
+  clt
+  mov   r24, r5
+  cpi   r24, 0x40
+  brsh  2f
+  set                           ; below 2^30: k = 1, sum << 2
+  lsl   r2
+  rol   r3
+  rol   r4
+  rol   r5
+  lsl   r2
+  rol   r3
+  rol   r4
+  rol   r5
+2:
+  movw  r24, r4                 ; round_hi16(sum)
+  sbrs  r3, 7
+  rjmp  3f
+  adiw  r24, 1
+  brne  3f
+  sbiw  r24, 1                  ; 0xFFFF stays
+3:
+  rcall rsqrt16
+  movw  r20, r24                ; y
+  movw  r6, r16                 ; out
+  movw  r30, r28                ; Z = g
+  mov   r22, r14
+4:
+  ld    r16, Z+
+  ld    r17, Z+
+  mulsu r17, r21
+  movw  r4, r0
+  mul   r16, r20
+  movw  r2, r0
+  mulsu r17, r20
+  sbc   r5, ZERO
+  add   r3, r0
+  adc   r4, r1
+  adc   r5, ZERO
+  mul   r16, r21
+  add   r3, r0
+  adc   r4, r1
+  adc   r5, ZERO                ; p = g y
+  brts  5f
+  ldi   r18, 0x80               ; k = 0: hi16(p + 0x8000)
+  add   r3, r18
+  adc   r4, ZERO
+  adc   r5, ZERO
+  rjmp  6f
+5:
+  ldi   r18, 0x40               ; k = 1: sat16((p + 0x4000) >> 15)
+  add   r3, r18
+  adc   r4, ZERO
+  adc   r5, ZERO
+  lsl   r3
+  rol   r4
+  rol   r5
+  brcs  7f
+  sbrs  r5, 7
+  rjmp  6f
+  ldi   r18, 0xFF
+  mov   r4, r18
+  ldi   r18, 0x7F
+  mov   r5, r18
+  rjmp  6f
+7:
+  sbrc  r5, 7
+  rjmp  6f
+  clr   r4
+  ldi   r18, 0x80
+  mov   r5, r18
+6:
+  movw  r26, r6
+  st    X+, r4
+  st    X+, r5
+  movw  r6, r26
+  dec   r22
+  brne  4b
+  ret
+.size unit_core, .-unit_core
+
+; void fx_avr_unit_n(const int16_t* g, uint8_t n, int16_t* out): unit_from_normalized
+.global fx_avr_unit_n
+.type fx_avr_unit_n, @function
+fx_avr_unit_n:
+  PUSH_ALL
+  movw  r28, r24
+  mov   r14, r22
+  movw  r16, r20
+  clr   ZERO
+  rcall unit_core
+  clr   r1
+  POP_ALL
+  ret
+.size fx_avr_unit_n, .-fx_avr_unit_n
+
+; uint8_t fx_avr_unit3(const int16_t in[3], uint8_t negate, int16_t out[3]): unit3
+; (ahrs_fx.cpp): -32768 read as -32767, negated when asked, shifted left until the largest
+; magnitude is in [2^14, 2^15) (normalize_n of values below 2^15), then unit_core in place.
+; Returns 0 (out untouched) for a zero vector.
+.global fx_avr_unit3
+.type fx_avr_unit3, @function
+fx_avr_unit3:
+  PUSH_ALL
+  rcall unit3_body
+  clr   r1
+  POP_ALL
+  ret
+.size fx_avr_unit3, .-fx_avr_unit3
+.type unit3_body, @function
+unit3_body:
+  clr   ZERO
+  movw  r30, r24                ; Z = in
+  movw  r28, r20                ; Y = out
+  clr   r24                     ; mx
+  clr   r25
+  ldi   r26, 3
+  movw  r2, r28
+1:
+  ld    r18, Z+
+  ld    r19, Z+
+  cpi   r18, 0x00
+  ldi   r27, 0x80
+  cpc   r19, r27
+  brne  2f
+  ldi   r18, 0x01               ; -32768 -> -32767
+2:
+  tst   r22
+  breq  3f
+  com   r19                     ; negate
+  neg   r18
+  sbci  r19, 0xFF
+3:
+  st    Y+, r18
+  st    Y+, r19
+  sbrs  r19, 7
+  rjmp  4f
+  com   r19                     ; |c| for the magnitude (c != -32768 here)
+  neg   r18
+  sbci  r19, 0xFF
+4:
+  or    r24, r18
+  or    r25, r19
+  dec   r26
+  brne  1b
+  movw  r28, r2                 ; Y = out again
+  sbiw  r24, 0
+  brne  5f
+  clr   r24                     ; zero vector
+  rjmp  9f
+5:
+  ldd   r18, Y+0
+  ldd   r19, Y+1
+  ldd   r20, Y+2
+  ldd   r21, Y+3
+  ldd   r22, Y+4
+  ldd   r23, Y+5
+  cpi   r24, 0x40               ; whole bytes first: mx < 2^6 -> << 8
+  cpc   r25, ZERO
+  brsh  6f
+  mov   r19, r18
+  clr   r18
+  mov   r21, r20
+  clr   r20
+  mov   r23, r22
+  clr   r22
+  mov   r25, r24
+  clr   r24
+6:
+  sbrc  r25, 6
+  rjmp  7f                      ; mx >= 2^14
+  lsl   r18
+  rol   r19
+  lsl   r20
+  rol   r21
+  lsl   r22
+  rol   r23
+  lsl   r24
+  rol   r25
+  rjmp  6b
+7:
+  std   Y+0, r18
+  std   Y+1, r19
+  std   Y+2, r20
+  std   Y+3, r21
+  std   Y+4, r22
+  std   Y+5, r23
+  ldi   r24, 3
+  mov   r14, r24
+  movw  r16, r28
+  rcall unit_core
+  ldi   r24, 1
+9:
+  ret
+.size unit3_body, .-unit3_body
+
+; a = diff_q14(a, b) = ((int32) a - b) >> 1: the 16-bit difference with its true sign
+; (S = N xor V) shifted back in.
+.macro DIFFQ14 al, ah, bl, bh
+  sub   \al, \bl
+  sbc   \ah, \bh
+  brlt  1f
+  clc
+  rjmp  2f
+1:
+  sec
+2:
+  ror   \ah
+  ror   \al
+.endm
+
+; the int32 at Z+off = acc / 2 (floor), or += it
+.macro HALF_ST a0, a1, a2, a3, off
+  asr   \a3
+  ror   \a2
+  ror   \a1
+  ror   \a0
+  std   Z+\off, \a0
+  std   Z+\off+1, \a1
+  std   Z+\off+2, \a2
+  std   Z+\off+3, \a3
+.endm
+.macro HALF_ADD a0, a1, a2, a3, off
+  asr   \a3
+  ror   \a2
+  ror   \a1
+  ror   \a0
+  ldd   r0, Z+\off
+  add   \a0, r0
+  std   Z+\off, \a0
+  ldd   r0, Z+\off+1
+  adc   \a1, r0
+  std   Z+\off+1, \a1
+  ldd   r0, Z+\off+2
+  adc   \a2, r0
+  std   Z+\off+2, \a2
+  ldd   r0, Z+\off+3
+  adc   \a3, r0
+  std   Z+\off+3, \a3
+.endm
+
+; c x m (cross_into, before halving): c in r16:r17, r18:r19, r20:r21, X = m (advanced by
+; 6). r2-r5 = c1 m2 - c2 m1, r6-r9 = c2 m0 - c0 m2, r10-r13 = c0 m1 - c1 m0.
+.type cross_sub, @function
+cross_sub:
+  clr   r2
+  clr   r3
+  movw  r4, r2
+  movw  r6, r2
+  movw  r8, r2
+  movw  r10, r2
+  movw  r12, r2
+  ld    r22, X+
+  ld    r23, X+
+  MACC  r6, r7, r8, r9, r20, r21, r22, r23          ; + c2 m0
+  MSCC  r10, r11, r12, r13, r18, r19, r22, r23      ; - c1 m0
+  ld    r22, X+
+  ld    r23, X+
+  MSCC  r2, r3, r4, r5, r20, r21, r22, r23          ; - c2 m1
+  MACC  r10, r11, r12, r13, r16, r17, r22, r23      ; + c0 m1
+  ld    r22, X+
+  ld    r23, X+
+  MACC  r2, r3, r4, r5, r18, r19, r22, r23          ; + c1 m2
+  MSCC  r6, r7, r8, r9, r16, r17, r22, r23          ; - c0 m2
+  ret
+.size cross_sub, .-cross_sub
+
+; radial_term: r2-r5 = (sum d_i f_i) / 2 (floor), d = (diff_q14(c0, ref0), c1 >> 1,
+; diff_q14(c2, ref2)), f_i = diff_q14(c_i, meas_i); Z = c, X = meas, ref0 r22:r23,
+; ref2 r24:r25. Clobbers r16-r21, Z, X.
+.type radial_sub, @function
+radial_sub:
+  clr   r2
+  clr   r3
+  movw  r4, r2
+  ld    r16, Z+
+  ld    r17, Z+
+  movw  r18, r16
+  ld    r20, X+
+  ld    r21, X+
+  DIFFQ14 r16, r17, r22, r23
+  DIFFQ14 r18, r19, r20, r21
+  MACC  r2, r3, r4, r5, r16, r17, r18, r19
+  ld    r16, Z+
+  ld    r17, Z+
+  movw  r18, r16
+  ld    r20, X+
+  ld    r21, X+
+  asr   r17
+  ror   r16
+  DIFFQ14 r18, r19, r20, r21
+  MACC  r2, r3, r4, r5, r16, r17, r18, r19
+  ld    r16, Z+
+  ld    r17, Z+
+  movw  r18, r16
+  ld    r20, X+
+  ld    r21, X+
+  DIFFQ14 r16, r17, r24, r25
+  DIFFQ14 r18, r19, r20, r21
+  MACC  r2, r3, r4, r5, r16, r17, r18, r19
+  asr   r5
+  ror   r4
+  ror   r3
+  ror   r2
+  ret
+.size radial_sub, .-radial_sub
+
+; r2-r5 = row . m, Z = row (advanced by 6), m in r16-r21
+.type row3_sub, @function
+row3_sub:
+  clr   r2
+  clr   r3
+  movw  r4, r2
+  ld    r22, Z+
+  ld    r23, Z+
+  MACC  r2, r3, r4, r5, r16, r17, r22, r23
+  ld    r22, Z+
+  ld    r23, Z+
+  MACC  r2, r3, r4, r5, r18, r19, r22, r23
+  ld    r22, Z+
+  ld    r23, Z+
+  MACC  r2, r3, r4, r5, r20, r21, r22, r23
+  movw  r24, r2
+  movw  r26, r4
+  rjmp  q15_of
+
+; r24:r25 = sqrt_q30_to_q15(r2-r5) (fx_math.cpp): normalize_even, x = round_hi16,
+; sqrt = x rsqrt(x) (Q31) >> (15 + k), rounded, at most 0xFFFF. Clobbers r2-r14,
+; r16-r27, r30, r31.
+.type sqrt_sub, @function
+sqrt_sub:
+  mov   r24, r2
+  or    r24, r3
+  or    r24, r4
+  or    r24, r5
+  brne  1f
+  clr   r25
+  ret
+1:
+  clr   r14                     ; k
+2:
+  tst   r5                      ; n < 2^22: a byte (k += 4)
+  brne  3f
+  mov   r24, r4
+  cpi   r24, 0x40
+  brsh  3f
+  mov   r5, r4
+  mov   r4, r3
+  mov   r3, r2
+  clr   r2
+  ldi   r24, 4
+  add   r14, r24
+  rjmp  2b
+3:
+  mov   r24, r5                 ; n < 2^30: two bits (k += 1)
+  cpi   r24, 0x40
+  brsh  4f
+  lsl   r2
+  rol   r3
+  rol   r4
+  rol   r5
+  lsl   r2
+  rol   r3
+  rol   r4
+  rol   r5
+  inc   r14
+  rjmp  3b
+4:
+  movw  r24, r4                 ; round_hi16(n)
+  sbrs  r3, 7
+  rjmp  5f
+  adiw  r24, 1
+  brne  5f
+  sbiw  r24, 1
+5:
+  movw  r16, r24
+  rcall rsqrt16
+  UMUL  r2, r3, r4, r5, r16, r17, r24, r25          ; x rsqrt(x), Q31
+  ldi   r24, 14
+  add   r24, r14                ; >> (14 + k), then + 1 >> 1
+6:
+  cpi   r24, 8
+  brlo  7f
+  mov   r2, r3
+  mov   r3, r4
+  mov   r4, r5
+  clr   r5
+  subi  r24, 8
+  rjmp  6b
+7:
+  tst   r24
+  breq  8f
+  lsr   r5
+  ror   r4
+  ror   r3
+  ror   r2
+  dec   r24
+  rjmp  7b
+8:
+  ldi   r24, 1
+  add   r2, r24
+  adc   r3, ZERO
+  adc   r4, ZERO
+  adc   r5, ZERO
+  lsr   r5
+  ror   r4
+  ror   r3
+  ror   r2
+  movw  r24, r2
+  or    r4, r5
+  breq  9f
+  ldi   r24, 0xFF
+  ldi   r25, 0xFF
+9:
+  ret
+.size sqrt_sub, .-sqrt_sub
+
+.macro ZK off                   ; Z = k + off
+  movw  r30, r28
+  subi  r30, lo8(-(\off))
+  sbci  r31, hi8(-(\off))
+.endm
+.macro XK off                   ; X = k + off
+  movw  r26, r28
+  subi  r26, lo8(-(\off))
+  sbci  r27, hi8(-(\off))
+.endm
+.size row3_sub, .-row3_sub
+
+; gradient_body (k r24:r25, mag r22): the gradient terms of ahrs_fx_update:
+;   v = e_g x a / 2, s = radial(e_g, 0, 32767, a)            (cross_into, radial_term)
+; and with mag, field_terms: h = R m, b_x = sqrt(h_x^2 + h_y^2), e = b_x r0 + h_z r2,
+;   s += radial(e, b_x, h_z, m), v += e x m / 2.
+.type gradient_body, @function
+gradient_body:
+  clr   ZERO
+  movw  r28, r24                ; Y = k
+  mov   r14, r22
+  ldd   r16, Y+K_R+12           ; e_g = row 2
+  ldd   r17, Y+K_R+13
+  ldd   r18, Y+K_R+14
+  ldd   r19, Y+K_R+15
+  ldd   r20, Y+K_R+16
+  ldd   r21, Y+K_R+17
+  XK    K_A
+  rcall cross_sub
+  ZK    K_V
+  HALF_ST r2, r3, r4, r5, 0
+  HALF_ST r6, r7, r8, r9, 4
+  HALF_ST r10, r11, r12, r13, 8
+  ZK    K_R+12
+  XK    K_A
+  ldi   r22, 0
+  ldi   r23, 0
+  ldi   r24, 0xFF
+  ldi   r25, 0x7F
+  rcall radial_sub
+  ZK    K_S
+  std   Z+0, r2
+  std   Z+1, r3
+  std   Z+2, r4
+  std   Z+3, r5
+  tst   r14
+  brne  1f
+  rjmp  9f
+1:
+  ldd   r16, Y+K_M+0
+  ldd   r17, Y+K_M+1
+  ldd   r18, Y+K_M+2
+  ldd   r19, Y+K_M+3
+  ldd   r20, Y+K_M+4
+  ldd   r21, Y+K_M+5
+  ZK    K_R
+  rcall row3_sub
+  movw  r6, r24                 ; hx
+  rcall row3_sub
+  movw  r8, r24                 ; hy
+  rcall row3_sub
+  movw  r10, r24                ; hz
+  clr   r2
+  clr   r3
+  movw  r4, r2
+  movw  r16, r6
+  movw  r18, r8
+  MACC  r2, r3, r4, r5, r16, r17, r16, r17
+  MACC  r2, r3, r4, r5, r18, r19, r18, r19
+  push  r10
+  push  r11
+  rcall sqrt_sub                ; bx = sqrt(hx^2 + hy^2)
+  pop   r11
+  pop   r10
+  sbrs  r25, 7
+  rjmp  2f
+  ldi   r24, 0xFF               ; > 32767: 32767
+  ldi   r25, 0x7F
+2:
+  movw  r12, r24                ; bx (kept in r12:r13, hz in r10:r11)
+  ; e_i = q30_to_q15(bx r0i + hz r2i)
+  ldi   r16, 0
+  mov   r14, r16                ; i (bytes: 0, 2, 4)
+3:
+  movw  r16, r12
+  movw  r18, r10
+  ZK    K_R
+  add   r30, r14
+  adc   r31, ZERO
+  ld    r20, Z
+  ldd   r21, Z+1
+  ldd   r22, Z+12
+  ldd   r23, Z+13
+  clr   r2
+  clr   r3
+  movw  r4, r2
+  MACC  r2, r3, r4, r5, r16, r17, r20, r21
+  MACC  r2, r3, r4, r5, r18, r19, r22, r23
+  movw  r24, r2
+  movw  r26, r4
+  rcall q15_of
+  ZK    K_E
+  add   r30, r14
+  adc   r31, ZERO
+  st    Z, r24
+  std   Z+1, r25
+  inc   r14
+  inc   r14
+  ldi   r16, 6
+  cp    r14, r16
+  breq  4f
+  rjmp  3b
+4:
+  ; s += radial(e, bx, hz, m)
+  ZK    K_E
+  XK    K_M
+  movw  r22, r12
+  movw  r24, r10
+  rcall radial_sub
+  ZK    K_S
+  ldd   r0, Z+0
+  add   r2, r0
+  std   Z+0, r2
+  ldd   r0, Z+1
+  adc   r3, r0
+  std   Z+1, r3
+  ldd   r0, Z+2
+  adc   r4, r0
+  std   Z+2, r4
+  ldd   r0, Z+3
+  adc   r5, r0
+  std   Z+3, r5
+  ; v += e x m / 2
+  ldd   r16, Y+K_E+0
+  ldd   r17, Y+K_E+1
+  ldd   r18, Y+K_E+2
+  ldd   r19, Y+K_E+3
+  ldd   r20, Y+K_E+4
+  ldd   r21, Y+K_E+5
+  XK    K_M
+  rcall cross_sub
+  ZK    K_V
+  HALF_ADD r2, r3, r4, r5, 0
+  HALF_ADD r6, r7, r8, r9, 4
+  HALF_ADD r10, r11, r12, r13, 8
+9:
+  ret
+.size gradient_body, .-gradient_body
+
+; p = a b, a signed (al, ah in r16-r23), b unsigned (bl in r16-r23), 32 bit, p0 even
+.macro MULSU16 p0, p1, p2, p3, al, ah, bl, bh
+  mulsu \ah, \bh
+  movw  \p2, r0
+  mul   \al, \bl
+  movw  \p0, r0
+  mulsu \ah, \bl
+  sbc   \p3, ZERO
+  add   \p1, r0
+  adc   \p2, r1
+  adc   \p3, ZERO
+  mul   \al, \bh
+  add   \p1, r0
+  adc   \p2, r1
+  adc   \p3, ZERO
+.endm
+
+; r22-r25 = mulhi_round_s16_u32(r16:r17, r10-r13) (fx_math.cpp):
+;   a bh + ((a bl + 0x8000) >> 16). Clobbers r2-r5, r18-r21, r24.
+.type mulhi_round_sub, @function
+mulhi_round_sub:
+  movw  r18, r10
+  movw  r20, r12
+  MULSU16 r2, r3, r4, r5, r16, r17, r18, r19        ; a bl
+  MULSU16 r22, r23, r24, r25, r16, r17, r20, r21    ; a bh
+  ldi   r18, 0x80
+  add   r3, r18
+  adc   r4, ZERO
+  adc   r5, ZERO                                    ; (a bl + 0x8000) >> 16 = r5:r4
+  clr   r18
+  sbrc  r5, 7
+  com   r18
+  add   r22, r4
+  adc   r23, r5
+  adc   r24, r18
+  adc   r25, r18
+  ret
+
+; One bias component (47), (48): gyro_bias[i] += mulhi_round(u[i + 1], zdt), clamped to
+; +-2^30. Y = s, Z = k, zdt in r10-r13.
+.macro BIAS_STEP i
+  ldd   r16, Z+K_U+2+2*\i
+  ldd   r17, Z+K_U+3+2*\i
+  rcall mulhi_round_sub
+  ldd   r0, Y+S_BIAS+4*\i
+  add   r22, r0
+  ldd   r0, Y+S_BIAS+4*\i+1
+  adc   r23, r0
+  ldd   r0, Y+S_BIAS+4*\i+2
+  adc   r24, r0
+  ldd   r0, Y+S_BIAS+4*\i+3
+  adc   r25, r0
+  rcall clamp30
+  std   Y+S_BIAS+4*\i, r22
+  std   Y+S_BIAS+4*\i+1, r23
+  std   Y+S_BIAS+4*\i+2, r24
+  std   Y+S_BIAS+4*\i+3, r25
+.endm
+.size mulhi_round_sub, .-mulhi_round_sub
+
+; r22-r25 clamped to [-2^30, 2^30]
+.type clamp30, @function
+clamp30:
+  cpi   r25, 0x40
+  brlo  2f
+  cpi   r25, 0xC0
+  brsh  2f
+  ldi   r22, 0
+  ldi   r23, 0
+  ldi   r24, 0
+  sbrc  r25, 7
+  rjmp  1f
+  ldi   r25, 0x40               ; above 2^30
+  ret
+1:
+  ldi   r25, 0xC0               ; below -2^30
+2:
+  ret
+
+; One component of the body increment p (increment, ahrs_fx.cpp). Y = s, Z = k, X = gyro
+; (advanced when GYRO), bdt r10-r13, kdt r8:r9, p_max r6:r7, r14 |= 1 when clamped.
+.macro INC_STEP i, gyro
+  ldd   r16, Z+K_U+2*\i
+  ldd   r17, Z+K_U+2*\i+1
+  rcall mulhi_round_sub                             ; r22-r25 = u bdt
+  ldd   r2, Y+S_PRESID+2*\i
+  ldd   r3, Y+S_PRESID+2*\i+1
+  clr   r4
+  sbrc  r3, 7
+  com   r4
+  mov   r5, r4
+  sub   r2, r22
+  sbc   r3, r23
+  sbc   r4, r24
+  sbc   r5, r25                                     ; t = resid - u bdt   (43)
+.if \gyro
+  ; (49): rate = gyro - bias, to whole counts with the residue carried
+  ldd   r16, Y+S_GRESID+2*(\i-1)
+  ldd   r17, Y+S_GRESID+2*(\i-1)+1
+  clr   r18
+  sbrc  r17, 7
+  com   r18                                         ; 24-bit resid
+  ldd   r0, Y+S_BIAS+4*(\i-1)
+  sub   r16, r0
+  ldd   r0, Y+S_BIAS+4*(\i-1)+1
+  sbc   r17, r0
+  sbc   r18, ZERO                                   ; acc = resid - (uint16) bias
+  std   Y+S_GRESID+2*(\i-1), r16                    ; new resid = acc mod 2^16
+  std   Y+S_GRESID+2*(\i-1)+1, r17
+  subi  r17, 0x80                                   ; (acc + 0x8000) >> 16: carry 0 or -1
+  sbci  r18, 0xFF
+  ld    r16, X+
+  ld    r17, X+                                     ; gyro
+  clr   r19
+  sbrc  r17, 7
+  com   r19
+  add   r16, r18
+  adc   r17, r18
+  adc   r19, r18                                    ; + carry (0 or 0xFF.. = -1)
+  ldd   r0, Y+S_BIAS+4*(\i-1)+2
+  sub   r16, r0
+  ldd   r0, Y+S_BIAS+4*(\i-1)+3
+  sbc   r17, r0
+  sbc   r19, ZERO
+  sbrc  r0, 7
+  inc   r19                                         ; - hi16(bias), sign-extended
+  rcall sat16_sub                                   ; rate = sat16(r16, r17, r19)
+  movw  r18, r8
+  MULSU16 r20, r21, r22, r23, r16, r17, r18, r19    ; rate kdt   (12)
+  add   r2, r20
+  adc   r3, r21
+  adc   r4, r22
+  adc   r5, r23
+.endif
+  rcall pstep_sub
+  std   Z+K_P+2*\i, r24
+  std   Z+K_P+2*\i+1, r25
+  std   Y+S_PRESID+2*\i, r2
+  std   Y+S_PRESID+2*\i+1, r3
+.endm
+.size clamp30, .-clamp30
+
+; r16:r17 = sat16 of the 24-bit r16:r17:r19
+.type sat16_sub, @function
+sat16_sub:
+  mov   r0, r17
+  lsl   r0
+  sbc   r0, r0
+  cp    r0, r19
+  breq  1f
+  ldi   r16, 0xFF
+  ldi   r17, 0x7F
+  sbrs  r19, 7
+  rjmp  1f
+  ldi   r16, 0x00
+  ldi   r17, 0x80
+1:
+  ret
+.size sat16_sub, .-sat16_sub
+
+; From t (r2-r5): p = (t + 0x8000) >> 16 clamped to +-p_max (r14 |= 1 then) into
+; r24:r25; the residue t - p 2^16 into r2:r3 (0 when it does not fit int16).
+.type pstep_sub, @function
+pstep_sub:
+  movw  r24, r4
+  sbrs  r3, 7
+  rjmp  1f
+  adiw  r24, 1                  ; + 0x8000 carries into the high word
+  brvc  1f
+  movw  r24, r6                 ; 2^15: above any p_max
+  rjmp  3f
+1:
+  cp    r24, r6
+  cpc   r25, r7
+  brlt  2f
+  movw  r24, r6                 ; p >= p_max
+  rjmp  3f
+2:
+  clr   r20
+  clr   r21
+  sub   r20, r6
+  sbc   r21, r7                 ; -p_max
+  cp    r20, r24
+  cpc   r21, r25
+  brlt  4f
+  movw  r24, r20                ; p <= -p_max
+3:
+  ldi   r20, 1
+  or    r14, r20
+4:
+  sub   r4, r24
+  sbc   r5, r25                 ; high word of t - p 2^16
+  mov   r0, r3
+  lsl   r0
+  sbc   r0, r0                  ; the sign extension r3 calls for
+  cp    r4, r0
+  brne  5f
+  cp    r5, r0
+  breq  6f
+5:
+  clr   r2
+  clr   r3
+6:
+  ret
+.size pstep_sub, .-pstep_sub
+
+; increment_body (s r24:r25, k r22:r23, gyro r20:r21, zeta r18) -> r24:
+; the bias update (47), (48) when zeta and u_v != 0, then increment(): returns 1 when p
+; was clamped.
+.type increment_body, @function
+increment_body:
+  clr   ZERO
+  movw  r28, r24                ; Y = s
+  movw  r30, r22                ; Z = k
+  movw  r6, r20                 ; gyro (X later)
+  tst   r18
+  brne  2f
+  rjmp  1f
+2:
+  ldd   r24, Z+K_U+2
+  ldd   r25, Z+K_U+3
+  or    r24, r25
+  ldd   r25, Z+K_U+4
+  or    r24, r25
+  ldd   r25, Z+K_U+5
+  or    r24, r25
+  ldd   r25, Z+K_U+6
+  or    r24, r25
+  ldd   r25, Z+K_U+7
+  or    r24, r25
+  brne  3f
+  rjmp  1f
+3:
+  movw  r26, r28
+  subi  r26, lo8(-(S_ZDT))
+  sbci  r27, hi8(-(S_ZDT))
+  ld    r10, X+
+  ld    r11, X+
+  ld    r12, X+
+  ld    r13, X
+  BIAS_STEP 0
+  BIAS_STEP 1
+  BIAS_STEP 2
+1:
+  movw  r26, r28
+  subi  r26, lo8(-(S_KDT))
+  sbci  r27, hi8(-(S_KDT))
+  ld    r8, X+                  ; kdt
+  ld    r9, X+
+  ld    r10, X+                 ; bdt (S_BDT = S_KDT + 2)
+  ld    r11, X+
+  ld    r12, X+
+  ld    r13, X
+  movw  r26, r28
+  subi  r26, lo8(-(S_P_MAX))
+  sbci  r27, hi8(-(S_P_MAX))
+  ld    r16, X+
+  ld    r17, X
+  movw  r26, r6                 ; X = gyro
+  movw  r6, r16                 ; p_max
+  clr   r14
+  INC_STEP 0, 0
+  INC_STEP 1, 1
+  INC_STEP 2, 1
+  INC_STEP 3, 1
+  mov   r24, r14
+  ret
+.size increment_body, .-increment_body
+
+; r16-r19 |= |v| for v in a0-a3 (r20, r21, r26, r27 scratch)
+.macro ABS_OR a0, a1, a2, a3
+  movw  r20, \a0
+  movw  r26, \a2
+  sbrs  r27, 7
+  rjmp  1f
+  com   r20
+  com   r21
+  com   r26
+  com   r27
+  subi  r20, 0xFF
+  sbci  r21, 0xFF
+  sbci  r26, 0xFF
+  sbci  r27, 0xFF
+1:
+  or    r16, r20
+  or    r17, r21
+  or    r18, r26
+  or    r19, r27
+.endm
+
+; r24:r25 = the block-floating-point int16 of r2-r5 (normalize_n's out[i]):
+; r = r14 > 0: round(x 2^-r) = ((x >> (r - 1)) + 1) >> 1, then 32767 at most;
+; else x << l (l = r20). Clobbers r2-r5, r26, r27.
+.type bfp16, @function
+bfp16:
+  tst   r14
+  breq  4f
+  mov   r26, r14
+  dec   r26
+1:
+  cpi   r26, 8
+  brlo  2f
+  mov   r2, r3
+  mov   r3, r4
+  mov   r4, r5
+  lsl   r5
+  sbc   r5, r5
+  subi  r26, 8
+  rjmp  1b
+2:
+  tst   r26
+  breq  3f
+  asr   r5
+  ror   r4
+  ror   r3
+  ror   r2
+  dec   r26
+  rjmp  2b
+3:
+  ldi   r27, 1
+  add   r2, r27
+  adc   r3, ZERO
+  adc   r4, ZERO
+  adc   r5, ZERO
+  asr   r5
+  ror   r4
+  ror   r3
+  ror   r2
+4:
+  sbrc  r5, 7
+  rjmp  6f                      ; negative: the low word as it is
+  mov   r26, r4
+  or    r26, r5
+  brne  5f
+  sbrs  r3, 7
+  rjmp  6f
+5:
+  ldi   r26, 0xFF               ; > 32767
+  mov   r2, r26
+  ldi   r26, 0x7F
+  mov   r3, r26
+6:
+  mov   r26, r20
+7:
+  tst   r26
+  breq  8f
+  lsl   r2
+  rol   r3
+  dec   r26
+  rjmp  7b
+8:
+  movw  r24, r2
+  ret
+.size bfp16, .-bfp16
+
+; direction_body (k r24:r25): (44) u = (s, v) / |(s, v)| as in ahrs_fx_update: s (Q27)
+; saturated to Q29 range and times 4, normalize_n of (4 s, v) into u, then unit_core in
+; place. u is left as it is (0) when (s, v) = 0.
+.type direction_body, @function
+direction_body:
+  clr   ZERO
+  movw  r28, r24
+  ZK    K_V
+  ldd   r2, Z+K_S-K_V
+  ldd   r3, Z+K_S-K_V+1
+  ldd   r4, Z+K_S-K_V+2
+  ldd   r5, Z+K_S-K_V+3
+  mov   r24, r5
+  cpi   r24, 0x20
+  brlo  2f
+  cpi   r24, 0xE0
+  brsh  2f
+  sbrc  r24, 7
+  rjmp  1f
+  ldi   r24, 0xFF               ; >= 2^29: 2^29 - 1
+  mov   r2, r24
+  mov   r3, r24
+  mov   r4, r24
+  ldi   r24, 0x1F
+  mov   r5, r24
+  rjmp  2f
+1:
+  clr   r2                      ; < -2^29: -2^29
+  clr   r3
+  clr   r4
+  ldi   r24, 0xE0
+  mov   r5, r24
+2:
+  lsl   r2
+  rol   r3
+  rol   r4
+  rol   r5
+  lsl   r2
+  rol   r3
+  rol   r4
+  rol   r5                      ; 4 s
+  ld    r6, Z+
+  ld    r7, Z+
+  ld    r8, Z+
+  ld    r9, Z+
+  ld    r10, Z+
+  ld    r11, Z+
+  ld    r12, Z+
+  ld    r13, Z+
+  ld    r22, Z+
+  ld    r23, Z+
+  ld    r24, Z+
+  ld    r25, Z+
+  clr   r16
+  clr   r17
+  movw  r18, r16
+  ABS_OR r2, r3, r4, r5
+  ABS_OR r6, r7, r8, r9
+  ABS_OR r10, r11, r12, r13
+  ABS_OR r22, r23, r24, r25
+  mov   r20, r16
+  or    r20, r17
+  or    r20, r18
+  or    r20, r19
+  brne  3f
+  rjmp  9f                      ; all zero: no correction
+3:
+  clr   r14                     ; r
+4:
+  tst   r19
+  brne  5f
+  cpi   r18, 0x80
+  brlo  6f
+5:
+  mov   r16, r17                ; mx >= 2^23: a byte at a time
+  mov   r17, r18
+  mov   r18, r19
+  clr   r19
+  ldi   r20, 8
+  add   r14, r20
+  rjmp  4b
+6:
+  tst   r18
+  brne  7f
+  cpi   r17, 0x80
+  brlo  8f
+7:
+  lsr   r18                     ; mx >= 2^15: a bit at a time
+  ror   r17
+  ror   r16
+  inc   r14
+  rjmp  6b
+8:
+  clr   r20                     ; l
+10:
+  cpi   r17, 0x40
+  brsh  11f
+  lsl   r16
+  rol   r17
+  inc   r20
+  rjmp  10b
+11:
+  ; the four int16 into k->u
+  movw  r16, r22                ; v2 aside (bfp16 keeps r16-r19... not r24, r25)
+  movw  r18, r24
+  rcall bfp16
+  std   Y+K_U+0, r24
+  std   Y+K_U+1, r25
+  movw  r2, r6
+  movw  r4, r8
+  rcall bfp16
+  std   Y+K_U+2, r24
+  std   Y+K_U+3, r25
+  movw  r2, r10
+  movw  r4, r12
+  rcall bfp16
+  std   Y+K_U+4, r24
+  std   Y+K_U+5, r25
+  movw  r2, r16
+  movw  r4, r18
+  rcall bfp16
+  std   Y+K_U+6, r24
+  std   Y+K_U+7, r25
+  ldi   r24, 4
+  mov   r14, r24
+  movw  r16, r28
+  subi  r16, lo8(-(K_U))
+  sbci  r17, hi8(-(K_U))
+  movw  r28, r16                ; Y = g = out = k->u
+  rcall unit_core
+9:
+  ret
+.size direction_body, .-direction_body
+
+
+; fx_avr_fuse keeps its arguments on its own stack frame while the stages run (they use
+; every register): SP+1.. holds s, k, raw, mode and the clamped flag.
+#define ARG_S 1
+#define ARG_K 3
+#define ARG_RAW 5
+#define ARG_MODE 7
+#define ARG_CLAMPED 8
+.macro ARG reg, off             ; reg = that byte of the frame (Z = SP)
+  in    r30, 0x3D
+  in    r31, 0x3E
+  ldd   \reg, Z+\off
+.endm
+.macro ARGW lo, hi, off         ; lo:hi = that word of the frame
+  in    r30, 0x3D
+  in    r31, 0x3E
+  ldd   \lo, Z+\off
+  ldd   \hi, Z+\off+1
+.endm
+
+; uint8_t fx_avr_fuse(AhrsFx* s, Work* k, const ImuRaw* raw, uint8_t mode): the
+; per-sample stages of ahrs_fx_update in one call (one register save instead of seven; no static storage):
+; the Q15 q; with FUSE_ACCEL the unit accelerometer, R(q) (all rows with FUSE_MAG, else row
+; 2), with FUSE_MAG the unit field, the gradient terms and u; then the bias (FUSE_ZETA) and
+; increment, and the integration. Returns FUSE_CLAMPED when p was clamped and FUSE_SLOW
+; when normalize_q must finish |q| = 1.
+.global fx_avr_fuse
+.type fx_avr_fuse, @function
+fx_avr_fuse:
+  PUSH_ALL
+  push  r1                      ; clamped
+  push  r18
+  push  r21
+  push  r20
+  push  r23
+  push  r22
+  push  r25
+  push  r24
+  call  fx_avr_q15              ; (s->q_q30 is at s, k->q at k)
+  ARG   r18, ARG_MODE
+  sbrs  r18, FUSE_ACCEL_BIT
+  rjmp  1f
+  ARGW  r24, r25, ARG_RAW
+  adiw  r24, RAW_ACCEL
+  ldi   r22, 1
+  ARGW  r20, r21, ARG_K
+  subi  r20, lo8(-(K_A))
+  sbci  r21, hi8(-(K_A))
+  call  unit3_body              ; a = -f / |f|
+  ARGW  r24, r25, ARG_K
+  ldi   r22, 2
+  ARG   r18, ARG_MODE
+  sbrc  r18, FUSE_MAG_BIT
+  ldi   r22, 0
+  call  rotation_body
+  ARG   r18, ARG_MODE
+  sbrs  r18, FUSE_MAG_BIT
+  rjmp  2f
+  ARGW  r24, r25, ARG_RAW
+  adiw  r24, RAW_MAG
+  ldi   r22, 0
+  ARGW  r20, r21, ARG_K
+  subi  r20, lo8(-(K_M))
+  sbci  r21, hi8(-(K_M))
+  call  unit3_body              ; m / |m|
+2:
+  ARGW  r24, r25, ARG_K
+  ARG   r22, ARG_MODE
+  andi  r22, FUSE_MAG
+  call  gradient_body
+  ARGW  r24, r25, ARG_K
+  call  direction_body
+1:
+  ARGW  r24, r25, ARG_S
+  ARGW  r22, r23, ARG_K
+  ARGW  r20, r21, ARG_RAW            ; gyro is at raw
+  ARG   r18, ARG_MODE
+  andi  r18, FUSE_ZETA
+  call  increment_body
+  in    r30, 0x3D
+  in    r31, 0x3E
+  std   Z+ARG_CLAMPED, r24
+  ARGW  r24, r25, ARG_S
+  ARGW  r22, r23, ARG_K
+  call  integrate_body
+  lsl   r24                     ; FUSE_SLOW = 2
+  ARG   r25, ARG_CLAMPED
+  or    r24, r25                ; FUSE_CLAMPED = 1
+  pop   r0
+  pop   r0
+  pop   r0
+  pop   r0
+  pop   r0
+  pop   r0
+  pop   r0
+  pop   r0
+  clr   r1
+  POP_ALL
+  ret
+.size fx_avr_fuse, .-fx_avr_fuse

@@ -1,0 +1,61 @@
+// The AVR assembly kernels of the filter (ahrs_fx_avr.S): their C interface and the
+// structure offsets they use. Included by the assembly and by core/ahrs_fx.cpp, which
+// checks every offset with static_assert (AVR only: the host twin runs the C++).
+#pragma once
+
+// fx::AhrsFx (ahrs_fx.h), packed as avr-gcc lays it out (no padding on AVR)
+#define S_Q 0            // int32_t q_q30[4]
+#define S_BIAS 16        // int32_t gyro_bias_q16[3]
+#define S_GRESID 28      // int16_t gyro_resid_q16[3]
+#define S_PRESID 34      // int16_t p_resid[4]
+#define S_KDT 70         // uint16_t kdt
+#define S_BDT 72         // uint32_t bdt
+#define S_ZDT 76         // uint32_t zdt
+#define S_OUT_ROUND 80   // int32_t out_round
+#define S_OUT_SHIFT 84   // int8_t out_shift
+#define S_P_MAX 85       // int16_t p_max
+
+// fx::ImuRaw
+#define RAW_GYRO 0      // int16_t gyro[3]
+#define RAW_ACCEL 6     // int16_t accel[3]
+#define RAW_MAG 12      // int16_t mag[3]
+
+// fx_avr_fuse's mode bits and result
+#define FUSE_ACCEL_BIT 0
+#define FUSE_MAG_BIT 1
+#define FUSE_ZETA_BIT 2
+#define FUSE_ACCEL (1 << FUSE_ACCEL_BIT)
+#define FUSE_MAG (1 << FUSE_MAG_BIT)
+#define FUSE_ZETA (1 << FUSE_ZETA_BIT)
+#define FUSE_CLAMPED 1
+#define FUSE_SLOW 2
+
+// Work (ahrs_fx.cpp)
+#define K_Q 0    // int16_t q[4]
+#define K_P 8    // int16_t p[4]
+#define K_U 16   // int16_t u[4]
+#define K_R 24   // int16_t r[9]
+#define K_A 42   // int16_t a[3]
+#define K_M 48   // int16_t m[3]
+#define K_E 54   // int16_t e[3]
+#define K_V 60   // int32_t v[3]
+#define K_S 72   // int32_t s
+
+#ifndef __ASSEMBLER__
+#include <stdint.h>
+extern "C" {
+// k->q[i] = q30_to_q15(q_q30[i])
+void fx_avr_q15(const int32_t q_q30[4], int16_t q15[4]);
+// rotation_rows(k, first_row), first_row 0 or 2
+void fx_avr_rotation(void* k, uint8_t first_row);
+// unit_from_normalized(g, n, out) and unit3(in, negate, out) (0 for a zero vector)
+void fx_avr_unit_n(const int16_t* g, uint8_t n, int16_t* out);
+uint8_t fx_avr_unit3(const int16_t in[3], uint8_t negate, int16_t out[3]);
+// The per-sample stages of ahrs_fx_update in one call, mode FUSE_*: the Q15 q; with
+// FUSE_ACCEL unit3(accel), rotation_rows, with FUSE_MAG unit3(mag), the gradient terms
+// (cross_into, radial_term, field_terms) and u (normalize_n, unit_from_normalized); the bias
+// update with FUSE_ZETA, increment and integrate. Returns FUSE_CLAMPED when p was clamped
+// and FUSE_SLOW when normalize_q must finish |q| = 1.
+uint8_t fx_avr_fuse(void* s, void* k, const void* raw, uint8_t mode);
+}
+#endif
