@@ -643,10 +643,11 @@ def test_a_capture_replays_bit_for_bit(sim_run, board, tmp_path, emulator):
     assert report["rows"] == an.report["samples"]
     assert report["dropped"] == 0 and report["raw_mismatches"] == 0
     assert report["capture_mismatches"] == 0, report["capture_mismatches_by_field"]
-    # The board's timestamps: the same dt in (nearly) every row; one late by a microsecond or
-    # two where another interrupt was busy at data-ready, which differs from run to run.
+    # The board's timestamps: the same dt in (nearly) every row. A few are late where the
+    # data-ready interrupt had to wait (2-11 us measured on the Mega, next to the second's
+    # STATUS), and not in the same rows on every run.
     assert report["capture_dt_mismatches"] <= 0.02 * report["rows"]
-    assert report["capture_dt_max_diff_us"] <= 4
+    assert report["capture_dt_max_diff_us"] <= 20
     if report["attitude_samples"]:
         # bit for bit for as long as the filter had the same inputs
         assert report["capture_attitude_mismatches"] == 0

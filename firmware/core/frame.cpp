@@ -21,8 +21,17 @@ void FrameBuilder::u16(uint16_t v) {
 }
 
 void FrameBuilder::u32(uint32_t v) {
-  u16(static_cast<uint16_t>(v));
-  u16(static_cast<uint16_t>(v >> 16));
+  if (len_ + 4 > kMaxPayload) {  // the cut falls inside: byte by byte, as u8 cuts
+    u16(static_cast<uint16_t>(v));
+    u16(static_cast<uint16_t>(v >> 16));
+    return;
+  }
+  uint8_t* p = buf_ + len_;  // one bounds check for the four bytes
+  p[0] = static_cast<uint8_t>(v);
+  p[1] = static_cast<uint8_t>(v >> 8);
+  p[2] = static_cast<uint8_t>(v >> 16);
+  p[3] = static_cast<uint8_t>(v >> 24);
+  len_ += 4;
 }
 
 void FrameBuilder::bytes(const uint8_t* p, size_t n) {
