@@ -1,10 +1,12 @@
 #include "calibration.h"
 
+#include "fx_math.h"  // mul_ss, hi16 (header-only: the host shims link this file alone)
+
 namespace fx {
 
 namespace {
 
-int16_t sat16(int32_t v) {
+int16_t clamp16(int32_t v) {
   if (v > 32767) return 32767;
   if (v < -32768) return -32768;
   return static_cast<int16_t>(v);
@@ -21,7 +23,7 @@ __attribute__((noinline)) int32_t scale_round(int32_t a, int32_t b, int32_t d) {
 }
 
 __attribute__((noinline)) int16_t scale16(int32_t a, int32_t b, int32_t d) {
-  return sat16(scale_round(a, b, d));
+  return clamp16(scale_round(a, b, d));
 }
 
 // Counts per unit, times ten to keep 32.8 and 65.5 exact (MPU-9250 PS 3.1, 3.2).
@@ -30,11 +32,12 @@ const int32_t kAccelLsbPerG[4] = {16384, 8192, 4096, 2048};
 
 // out = M v, Q1.14 matrix times counts, rounded and saturated. v is within int16 and each
 // row of M has sum |m| < 4.0 (calibration_valid), so the int32 sum cannot overflow.
-void mul_q14(const Matrix3Q14& a, const int32_t v[3], int16_t out[3]) {
+void mul_q14(const Matrix3Q14& a, const int16_t v[3], int16_t out[3]) {
   for (uint8_t r = 0; r < 3; ++r) {
     int32_t acc = 1L << 13;  // rounding
-    for (uint8_t c = 0; c < 3; ++c) acc += static_cast<int32_t>(a.m[3 * r + c]) * v[c];
-    out[r] = sat16(acc >> 14);
+    for (uint8_t c = 0; c < 3; ++c) acc += mul_ss(a.m[3 * r + c], v[c]);  // exact 16 x 16
+    // acc >> 14 as the high word times 4 plus two bits: no 14-step shift loop on the AVR
+    out[r] = clamp16(static_cast<int32_t>(hi16(acc)) * 4 + (static_cast<uint16_t>(acc) >> 14));
   }
 }
 
@@ -83,21 +86,21 @@ void calibration_prepare(const Calibration& c, uint8_t gyro_fs, uint8_t accel_fs
 
 void calibration_apply(const Calibration& c, const CalibrationCounts& k, int16_t accel[3],
                        int16_t gyro[3], int16_t mag[3]) {
-  int32_t v[3];
-  for (uint8_t i = 0; i < 3; ++i) v[i] = sat16(static_cast<int32_t>(accel[i]) - k.accel_offset[i]);
+  int16_t v[3];
+  for (uint8_t i = 0; i < 3; ++i) v[i] = clamp16(static_cast<int32_t>(accel[i]) - k.accel_offset[i]);
   mul_q14(c.accel, v, accel);
   for (uint8_t r = 0; r < 3; ++r) {
     int32_t g = static_cast<int32_t>(gyro[r]) - k.gyro_bias[r];
     if (k.has_gsens) {
       int32_t corr = 1L << 15;  // |gsens_q16| < 4,200, so three products fit an int32
       for (uint8_t col = 0; col < 3; ++col) {
-        corr += static_cast<int32_t>(k.gsens_q16[3 * r + col]) * accel[col];
+        corr += mul_ss(k.gsens_q16[3 * r + col], accel[col]);
       }
-      g -= corr >> 16;
+      g -= hi16(corr);
     }
-    gyro[r] = sat16(g);
+    gyro[r] = clamp16(g);
   }
-  for (uint8_t i = 0; i < 3; ++i) v[i] = sat16(static_cast<int32_t>(mag[i]) - k.mag_offset[i]);
+  for (uint8_t i = 0; i < 3; ++i) v[i] = clamp16(static_cast<int32_t>(mag[i]) - k.mag_offset[i]);
   mul_q14(c.mag, v, mag);
 }
 
