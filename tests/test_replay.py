@@ -643,15 +643,16 @@ def test_a_capture_replays_bit_for_bit(sim_run, board, tmp_path, emulator):
     assert report["rows"] == an.report["samples"]
     assert report["dropped"] == 0 and report["raw_mismatches"] == 0
     assert report["capture_mismatches"] == 0, report["capture_mismatches_by_field"]
-    # The board's timestamps: the same dt in (nearly) every row. A few are late where the
-    # data-ready interrupt had to wait (2-11 us measured on the Mega, next to the second's
-    # STATUS), and not in the same rows on every run.
-    assert report["capture_dt_mismatches"] <= 0.02 * report["rows"]
-    assert report["capture_dt_max_diff_us"] <= 20
+    # The board's timestamps: the same dt in every row, or nearly (one might be late by a
+    # microsecond or two where another interrupt was running at data-ready, not in the same
+    # rows on every run; measured: none). Until the main loop's sleep check stopped calling a
+    # function with a stack frame under cli, that held data-ready back by up to 9 us.
+    assert report["capture_dt_mismatches"] <= 0.01 * report["rows"]
+    assert report["capture_dt_max_diff_us"] <= 3
     if report["attitude_samples"]:
         # bit for bit for as long as the filter had the same inputs
         assert report["capture_attitude_mismatches"] == 0
-        assert report["capture_attitude_compared"] >= 50
+        assert report["capture_attitude_compared"] >= 0.5 * report["attitude_samples"]
     # Cut mid-stream: no CONFIG, so the ranges are given; the board starts from a lead.
     data = capture.read_bytes()
     cut = tmp_path / "cut.bin"

@@ -459,7 +459,7 @@ void App::run() {
     // Sleep until the next interrupt (data-ready, UART, timer overflow at most 33 ms away),
     // unless a sample is already waiting.
     cli();
-    if ((hal::drdy_latest().count == handled_drdy_ || state_ != State::kRunning) &&
+    if ((!hal::drdy_since(handled_drdy_) || state_ != State::kRunning) &&
         !hal::uart_rx_available()) {
       sleep_enable();
       sei();

@@ -20,6 +20,8 @@ namespace hal {
 
 void drdy_init() { FX_DRDY_SETUP(); }
 
+bool drdy_since(uint32_t handled) { return g_count != handled; }  // callers hold cli
+
 DrdyEvent drdy_latest() {
   const uint8_t sreg = SREG;
   cli();

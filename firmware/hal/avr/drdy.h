@@ -13,6 +13,10 @@ struct DrdyEvent {
 
 void drdy_init();
 DrdyEvent drdy_latest();
+// Whether a data-ready came after the `handled`-th. For the sleep check, which runs with
+// interrupts off: a leaf without a stack frame (drdy_latest's prologue and epilogue there
+// held the next data-ready's timestamp back by up to 9 us).
+bool drdy_since(uint32_t handled);
 
 }  // namespace hal
 }  // namespace fx
