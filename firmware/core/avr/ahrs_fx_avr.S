@@ -3,8 +3,8 @@
 ; Each routine here computes exactly what the portable C++ beside its call site in
 ; core/ahrs_fx.cpp computes: same integer operations, same roundings, same saturations.
 ; The C++ is the definition (the host twin runs it); tests/test_twin.py checks the two bit
-; for bit on 10,000 samples with extreme inputs. Structure offsets are checked by
-; static_asserts in ahrs_fx.cpp.
+; for bit on 10,000 samples with extreme inputs and on edge cases. Structure offsets are
+; checked by static_asserts in ahrs_fx.cpp.
 ;
 ; avr-gcc ABI: arguments in r24:r25, r22:r23, ...; r18-r27, r30, r31 and r0 free;
 ; r2-r17, r28, r29 saved here; r1 is zero on return.
@@ -821,7 +821,7 @@ fx_avr_unit_n:
 ; uint8_t fx_avr_unit3(const int16_t in[3], uint8_t negate, int16_t out[3]): unit3
 ; (ahrs_fx.cpp): -32768 read as -32767, negated when asked, shifted left until the largest
 ; magnitude is in [2^14, 2^15) (normalize_n of values below 2^15), then unit_core in place.
-; Returns 0 (out untouched) for a zero vector.
+; Returns 0 for a zero vector (out then holds its zeros; the callers never pass one).
 .global fx_avr_unit3
 .type fx_avr_unit3, @function
 fx_avr_unit3:
