@@ -137,7 +137,8 @@ FIELDS = ("gyro_bias_mdps", "gyro_gsens_mdps_g", "accel_offset_e4g", "accel_m_q1
 
 @pytest.fixture(scope="module")
 def firmware_core(tmp_path_factory):
-    """firmware/core's command.cpp and calibration.cpp as a host library with a C shim."""
+    """firmware/core's command.cpp and calibration.cpp (with the fx_math.cpp it uses) as a
+    host library with a C shim."""
     cxx = shutil.which("g++")
     assert cxx, "g++ is needed (it builds the host twin too)"
     d = tmp_path_factory.mktemp("core")
@@ -146,7 +147,8 @@ def firmware_core(tmp_path_factory):
     lib = d / "libshim.so"
     subprocess.run([cxx, "-O1", "-fPIC", "-shared", "-std=gnu++11", f"-I{fw}",
                     str(d / "shim.cpp"), str(fw / "core/command.cpp"),
-                    str(fw / "core/calibration.cpp"), "-o", str(lib)], check=True,
+                    str(fw / "core/calibration.cpp"), str(fw / "core/fx_math.cpp"),
+                    "-o", str(lib)], check=True,
                    capture_output=True)
     return ctypes.CDLL(str(lib))
 

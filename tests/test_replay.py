@@ -138,7 +138,8 @@ def firmware_encoder(tmp_path_factory):
     main = d / "main.cpp"
     main.write_text(ENCODER_MAIN)
     core = repo_root() / "firmware" / "core"
-    sources = [str(core / n) for n in ("settings.cpp", "crc16.cpp", "calibration.cpp")
+    sources = [str(core / n)
+               for n in ("settings.cpp", "crc16.cpp", "calibration.cpp", "fx_math.cpp")
                if (core / n).exists()]
     exe = d / "encode"
     subprocess.run([cxx, "-std=c++17", "-O1", f"-I{repo_root() / 'firmware'}", str(main),

@@ -9,28 +9,12 @@
 #include <avr/io.h>
 #include <avr/pgmspace.h>
 #include <avr/sleep.h>
-#include <string.h>
 
-#include "bench/bench_samples.h"
+#include "bench/bench_load.h"
 #include "core/ahrs_fx.h"
 
 #define PROBE_START(id) (GPIOR0 = static_cast<uint8_t>(((id) << 1) | 1))
 #define PROBE_END(id) (GPIOR0 = static_cast<uint8_t>((id) << 1))
-
-namespace {
-
-void load(uint16_t i, fx::ImuRaw* raw) {
-  int16_t v[9];
-  memcpy_P(v, kBenchSamples[i], sizeof v);
-  for (uint8_t j = 0; j < 3; ++j) {
-    raw->gyro[j] = v[j];
-    raw->accel[j] = v[3 + j];
-    raw->mag[j] = v[6 + j];
-  }
-  raw->mag_valid = true;
-}
-
-}  // namespace
 
 int main() {
   fx::AhrsFxSettings cfg;
@@ -39,14 +23,14 @@ int main() {
   fx::ahrs_fx_init(&f9, &cfg);
   fx::ahrs_fx_init(&f6, &cfg);
   fx::ImuRaw raw;
-  load(0, &raw);
+  load_bench_sample(0, &raw);
   fx::ahrs_fx_update(&f9, raw, BENCH_DT_US);
   fx::ahrs_fx_update(&f6, raw, BENCH_DT_US);
   int32_t ypr[3];
   volatile int32_t sink = 0;
   for (uint8_t pass = 0; pass < 2; ++pass) {
     for (uint16_t i = 1; i < BENCH_SAMPLES; ++i) {
-      load(i, &raw);
+      load_bench_sample(i, &raw);
       PROBE_START(1);
       fx::ahrs_fx_update(&f9, raw, BENCH_DT_US);
       PROBE_END(1);

@@ -12,9 +12,8 @@
 #include <avr/pgmspace.h>
 #include <avr/sleep.h>
 #include <math.h>
-#include <string.h>
 
-#include "bench/bench_samples.h"
+#include "bench/bench_load.h"
 
 #define PROBE_START(id) (GPIOR0 = static_cast<uint8_t>(((id) << 1) | 1))
 #define PROBE_END(id) (GPIOR0 = static_cast<uint8_t>((id) << 1))
@@ -175,30 +174,19 @@ void angles(const FloatAhrs* s, float ypr[3]) {
   if (ypr[2] >= 180.0f) ypr[2] -= 360.0f; else if (ypr[2] < -180.0f) ypr[2] += 360.0f;
 }
 
-void load(uint16_t i, Raw* raw) {
-  int16_t v[9];
-  memcpy_P(v, kBenchSamples[i], sizeof v);
-  for (uint8_t j = 0; j < 3; ++j) {
-    raw->gyro[j] = v[j];
-    raw->accel[j] = v[3 + j];
-    raw->mag[j] = v[6 + j];
-  }
-  raw->mag_valid = true;
-}
-
 }  // namespace
 
 int main() {
   FloatAhrs f9 = {{1, 0, 0, 0}, {0, 0, 0}, false}, f6 = f9;
   Raw raw;
-  load(0, &raw);
+  load_bench_sample(0, &raw);
   update(&f9, raw, BENCH_DT_US);
   update(&f6, raw, BENCH_DT_US);
   float ypr[3];
   volatile float sink = 0;
   for (uint8_t pass = 0; pass < 2; ++pass) {
     for (uint16_t i = 1; i < BENCH_SAMPLES; ++i) {
-      load(i, &raw);
+      load_bench_sample(i, &raw);
       PROBE_START(1);
       update(&f9, raw, BENCH_DT_US);
       PROBE_END(1);

@@ -286,8 +286,8 @@ __attribute__((noinline)) uint8_t increment(AhrsFx* s, Work* k, const int16_t gy
 
 // (42): q <- q + q (x) p (Q15 * 2^-S, shifted to Q30 by S - 15), then |q| = 1. Row i of
 // the Hamilton product is q . t with t_j = +-p_(i xor j); kSigns marks the minus signs.
-const uint16_t kSigns = 0x428E;
 #if !defined(__AVR__)
+const uint16_t kSigns = 0x428E;
 __attribute__((noinline)) void integrate(AhrsFx* s, Work* k) {
   uint16_t signs = kSigns;
   for (uint8_t i = 0; i < 4; ++i) {

@@ -1,16 +1,10 @@
 #include "calibration.h"
 
-#include "fx_math.h"  // mul_ss, hi16 (header-only: the host shims link this file alone)
+#include "fx_math.h"  // mul_ss, hi16, sat16
 
 namespace fx {
 
 namespace {
-
-int16_t clamp16(int32_t v) {
-  if (v > 32767) return 32767;
-  if (v < -32768) return -32768;
-  return static_cast<int16_t>(v);
-}
 
 // round(a * b / d), half away from zero, for the few constants computed at configuration
 // time (divisions are fine there, never per sample). |a * b| must fit an int32.
@@ -23,7 +17,7 @@ __attribute__((noinline)) int32_t scale_round(int32_t a, int32_t b, int32_t d) {
 }
 
 __attribute__((noinline)) int16_t scale16(int32_t a, int32_t b, int32_t d) {
-  return clamp16(scale_round(a, b, d));
+  return sat16(scale_round(a, b, d));
 }
 
 // Counts per unit, times ten to keep 32.8 and 65.5 exact (MPU-9250 PS 3.1, 3.2).
@@ -37,7 +31,7 @@ void mul_q14(const Matrix3Q14& a, const int16_t v[3], int16_t out[3]) {
     int32_t acc = 1L << 13;  // rounding
     for (uint8_t c = 0; c < 3; ++c) acc += mul_ss(a.m[3 * r + c], v[c]);  // exact 16 x 16
     // acc >> 14 as the high word times 4 plus two bits: no 14-step shift loop on the AVR
-    out[r] = clamp16(static_cast<int32_t>(hi16(acc)) * 4 + (static_cast<uint16_t>(acc) >> 14));
+    out[r] = sat16(static_cast<int32_t>(hi16(acc)) * 4 + (static_cast<uint16_t>(acc) >> 14));
   }
 }
 
@@ -87,7 +81,7 @@ void calibration_prepare(const Calibration& c, uint8_t gyro_fs, uint8_t accel_fs
 void calibration_apply(const Calibration& c, const CalibrationCounts& k, int16_t accel[3],
                        int16_t gyro[3], int16_t mag[3]) {
   int16_t v[3];
-  for (uint8_t i = 0; i < 3; ++i) v[i] = clamp16(static_cast<int32_t>(accel[i]) - k.accel_offset[i]);
+  for (uint8_t i = 0; i < 3; ++i) v[i] = sat16(static_cast<int32_t>(accel[i]) - k.accel_offset[i]);
   mul_q14(c.accel, v, accel);
   for (uint8_t r = 0; r < 3; ++r) {
     int32_t g = static_cast<int32_t>(gyro[r]) - k.gyro_bias[r];
@@ -98,9 +92,9 @@ void calibration_apply(const Calibration& c, const CalibrationCounts& k, int16_t
       }
       g -= hi16(corr);
     }
-    gyro[r] = clamp16(g);
+    gyro[r] = sat16(g);
   }
-  for (uint8_t i = 0; i < 3; ++i) v[i] = clamp16(static_cast<int32_t>(mag[i]) - k.mag_offset[i]);
+  for (uint8_t i = 0; i < 3; ++i) v[i] = sat16(static_cast<int32_t>(mag[i]) - k.mag_offset[i]);
   mul_q14(c.mag, v, mag);
 }
 

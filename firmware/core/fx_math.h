@@ -1,7 +1,8 @@
 // Fixed-point primitives of the filter core: exact 16 x 16 multiplies, cheap shifts,
-// reciprocal square root, square root (fx_math.cpp), atan2 and asin (fx_atan.cpp). Portable C++11; on AVR the three
-// multiplies are inline assembly (MUL/MULS/MULSU, 19 cycles instead of a ~44-cycle libgcc
-// call) and give bit-identical results to the portable fallback because both are exact.
+// reciprocal square root, square root (fx_math.cpp), atan2 and asin (fx_atan.cpp).
+// Portable C++11; on AVR the three multiplies are inline assembly (MUL/MULS/MULSU, 19
+// cycles instead of a ~44-cycle libgcc call) and give bit-identical results to the
+// portable fallback because both are exact.
 //
 // Q formats (the suffix names the number of fractional bits):
 //   _q15  int16  [-1, 1)        unit vectors, the quaternion's working copy, R entries;

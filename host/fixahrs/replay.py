@@ -599,7 +599,7 @@ def _drop_note(report: dict, s: Settings) -> str:
             f"{report['stream']['seq_gaps']} frames it numbered{why}")
 
 
-UNSETTLED = 0x09  # ATTITUDE flags INITIALISING | HEADING_UNALIGNED (docs/protocol.md)
+UNSETTLED = reference.FLAG_INITIALISING | reference.FLAG_HEADING_UNALIGNED  # ATTITUDE flags
 
 
 def _compare_capture(rec: Recording, raw: RawFrames, frames, file_rows, att) -> dict:

@@ -44,8 +44,6 @@
 #ifndef __ASSEMBLER__
 #include <stdint.h>
 extern "C" {
-// k->q[i] = q30_to_q15(q_q30[i])
-void fx_avr_q15(const int32_t q_q30[4], int16_t q15[4]);
 // rotation_rows(k, first_row), first_row 0 or 2
 void fx_avr_rotation(void* k, uint8_t first_row);
 // unit_from_normalized(g, n, out) and unit3(in, negate, out) (0 for a zero vector)
