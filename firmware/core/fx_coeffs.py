@@ -1,8 +1,10 @@
 #!/usr/bin/env python3
 """Generates the constants of fx_math.cpp and fx_atan.cpp (run: python3 firmware/core/fx_coeffs.py).
 
-- rsqrt seed: 1/sqrt(x) on [0.25, 1) in 8 segments (4 per octave, chosen by the top bits
-  of x in Q16), each a line A - B x fitted for minimum relative error; Q14.
+- rsqrt nodes (fx_math.cpp): 32768/sqrt(x) at 129 nodes on [0.25, 1] (1/256 apart below
+  1/2, 1/128 above), chosen so that linear interpolation between them has the least
+  maximum relative error (a linear programme; the first node clamped to 0xFFFF); the
+  worst error of the integer formula over every Q16 input is printed.
 - reciprocal seed: 1/x on [0.5, 1) in 8 equal segments, lines A - B x; Q14.
 - atan tables (fx_atan.cpp, --atan): (180/pi) atan(t) in degrees Q16 and
   65535 sqrt((1 + t^2)/2) at the 65 nodes t = i/64, chosen so that linear interpolation
@@ -35,12 +37,40 @@ def lines(f, edges):
     return out
 
 
+def rsqrt_nodes(m=24):
+    """fx_rsqrt_node: the nodes and the worst relative error of rsqrt_core_q15 over every
+    x16 in [2^14, 2^16)."""
+    from scipy.optimize import linprog
+    xs = np.concatenate([0.25 + np.arange(65) / 256, 0.5 + np.arange(1, 65) / 128])
+    x, a = [], []
+    for i in range(128):
+        xi = np.linspace(xs[i], xs[i + 1], m)
+        f = (xi - xs[i]) / (xs[i + 1] - xs[i])
+        r = np.zeros((m, 129))
+        r[:, i], r[:, i + 1] = 1 - f, f
+        x.append(xi)
+        a.append(r)
+    x, a = np.concatenate(x), np.concatenate(a)
+    y = 32768 / np.sqrt(x)
+    aw, yw, one = a / y[:, None], np.ones_like(y), np.ones((len(x), 1))
+    cost = np.zeros(130)
+    cost[-1] = 1
+    r = linprog(cost, A_ub=np.block([[aw, -one], [-aw, -one]]), b_ub=np.concatenate([yw, -yw]),
+                bounds=[(None, 65535)] + [(None, None)] * 128 + [(0, None)], method="highs")
+    n = np.round(r.x[:129]).astype(np.int64)
+    x16 = np.arange(0x4000, 0x10000)
+    up = x16 >= 0x8000
+    i = np.where(up, 64 + ((x16 >> 9) & 63), (x16 >> 8) & 63)
+    t = np.where(up, (x16 & 0x1FF) << 7, (x16 & 0xFF) << 8)
+    yi = n[i] - (((n[i] - n[i + 1]) * t + 0x8000) >> 16)
+    return n, np.abs(yi / 32768 * np.sqrt(x16 / 65536) - 1).max()
+
+
 def main():
-    rs = lines(lambda x: 1 / np.sqrt(x),
-               [0.25, 0.3125, 0.375, 0.4375, 0.5, 0.625, 0.75, 0.875, 1.0])
-    print("// rsqrt seed A, B (Q14), worst relative error %.2e" % max(e for *_, e in rs))
-    print("A:", ", ".join(str(a) for a, b, e in rs))
-    print("B:", ", ".join(str(b) for a, b, e in rs))
+    n, e = rsqrt_nodes()
+    print("// fx_rsqrt_node, worst relative error of rsqrt_core_q15 %.2e" % e)
+    print("    " + "\n    ".join(", ".join(str(v) for v in n[k:k + 12]) + ","
+                                 for k in range(0, 129, 12)))
     rc = lines(lambda x: 1 / x, np.linspace(0.5, 1.0, 9))
     print("// reciprocal seed A, B (Q14), worst relative error %.2e" % max(e for *_, e in rc))
     print("A:", ", ".join(str(a) for a, b, e in rc))

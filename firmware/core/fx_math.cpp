@@ -2,10 +2,19 @@
 // constants come from firmware/core/fx_coeffs.py; atan2 and asin are in fx_atan.cpp.
 #include "core/fx_math.h"
 
-// 1/sqrt seed lines (below); C linkage so that core/avr/ahrs_fx_avr.S reads them too.
-extern "C" const uint16_t fx_rsqrt_seed[16] FX_ROM = {46520, 55269, 42025, 40818, 38629, 31733,
-                                                      35945, 25583, 32894, 19541, 29716, 14431,
-                                                      27315, 11219, 25417, 9045};
+// 1/sqrt nodes (below); C linkage so that core/avr/ahrs_fx_avr.S reads them too.
+extern "C" const uint16_t fx_rsqrt_node[129] FX_ROM = {
+    65535, 65030, 64534, 64051, 63578, 63116, 62663, 62221, 61787, 61362, 60946, 60539,
+    60139, 59747, 59363, 58986, 58616, 58253, 57897, 57547, 57204, 56866, 56535, 56209,
+    55888, 55574, 55264, 54959, 54660, 54365, 54075, 53790, 53509, 53233, 52960, 52692,
+    52428, 52168, 51911, 51659, 51410, 51164, 50923, 50684, 50449, 50217, 49988, 49762,
+    49540, 49320, 49103, 48889, 48678, 48470, 48264, 48061, 47860, 47662, 47466, 47273,
+    47082, 46893, 46707, 46522, 46340, 45982, 45633, 45291, 44957, 44630, 44310, 43997,
+    43690, 43390, 43096, 42807, 42525, 42248, 41976, 41709, 41448, 41191, 40939, 40692,
+    40449, 40210, 39976, 39746, 39519, 39296, 39078, 38862, 38650, 38442, 38237, 38035,
+    37837, 37641, 37449, 37259, 37072, 36888, 36707, 36528, 36352, 36179, 36008, 35839,
+    35673, 35509, 35347, 35187, 35030, 34875, 34721, 34570, 34421, 34273, 34128, 33984,
+    33842, 33702, 33564, 33427, 33292, 33158, 33027, 32896, 32768};
 
 namespace fx {
 
@@ -83,13 +92,6 @@ FX_INLINE uint32_t shl2(uint32_t x) {
   return x << 1;
 }
 
-// floor(x / 2^15) for unsigned x.
-FX_INLINE uint32_t shr15u(uint32_t x) {
-  uint32_t h = x >> 16;
-  FX_BARRIER(h);
-  return (h << 1) | (static_cast<uint16_t>(x) >> 15);
-}
-
 // x >> n for any n < 32, bytes first, then single bits.
 uint32_t shr_var(uint32_t x, uint8_t n) {
   while (n >= 8) {
@@ -100,27 +102,23 @@ uint32_t shr_var(uint32_t x, uint8_t n) {
   return x;
 }
 
-// Seed lines A - B x (A, B in Q14) of 1/sqrt(x) on [0.25, 1) in 8 segments (4 per octave,
-// by the top bits of x in Q16), error 2.6e-3 (firmware/core/fx_coeffs.py): fx_rsqrt_seed.
-const uint16_t* const kRsqrtSeed = fx_rsqrt_seed;
-
-uint16_t seed_q14(const uint16_t* table, uint8_t i, uint16_t x16) {
-  const uint16_t a = rom_u16(table + 2 * i), b = rom_u16(table + 2 * i + 1);
-  return static_cast<uint16_t>(a - hi16u(mul_uu(b, x16)));
-}
-
-// 1/sqrt(x) in Q15 for x16 = x * 2^16 in [2^14, 2^16): the seed, then one Newton step
-// y' = y (3 - x y^2) / 2 with x y^2 and 3 - x y^2 kept in Q30: error ~1e-5.
+// 1/sqrt(x) in Q15 for x16 = x * 2^16 in [2^14, 2^16), interpolated between 129 nodes
+// (fx_rsqrt_node: 64 per octave, 1/256 apart below x = 1/2 and 1/128 above; minimax for
+// relative error, firmware/core/fx_coeffs.py): y = a - (a - b) t with t the position
+// between nodes a and b in Q16, rounded. Error < 4.2e-5 relative for every x16 (the Q15
+// output's own half LSB is 1.5e-5 at y = 1); the first node is clamped to 0xFFFF.
 uint16_t rsqrt_core_q15(uint16_t x16) {
-  const uint8_t i = (x16 & 0x8000u) ? static_cast<uint8_t>(4 + ((x16 >> 13) & 3u))
-                                    : static_cast<uint8_t>((x16 >> 12) & 3u);
-  uint32_t y0 = static_cast<uint32_t>(seed_q14(kRsqrtSeed, i, x16)) * 2u;
-  if (y0 > 0xFFFFu) y0 = 0xFFFFu;
-  const uint16_t y = static_cast<uint16_t>(y0);
-  const uint32_t t = mulhi_u32_u16(mul_uu(y, y), x16);  // x y^2, Q30
-  const uint32_t h = 0xC0000000u - t;                   // 3 - x y^2, Q30 (about 2^31)
-  const uint32_t y1 = shr15u(mulhi_u32_u16(h, y) + 0x4000u);  // Q29 -> Q15
-  return y1 > 0xFFFFu ? static_cast<uint16_t>(0xFFFFu) : static_cast<uint16_t>(y1);
+  uint8_t i;
+  uint16_t t;
+  if (x16 & 0x8000u) {
+    i = static_cast<uint8_t>(64 + ((x16 >> 9) & 63u));
+    t = static_cast<uint16_t>((x16 & 0x1FFu) << 7);
+  } else {
+    i = static_cast<uint8_t>((x16 >> 8) & 63u);
+    t = static_cast<uint16_t>((x16 & 0xFFu) << 8);
+  }
+  const uint16_t a = rom_u16(fx_rsqrt_node + i), b = rom_u16(fx_rsqrt_node + i + 1);
+  return static_cast<uint16_t>(a - hi16u(mul_uu(static_cast<uint16_t>(a - b), t) + 0x8000u));
 }
 
 // Brings n > 0 into [2^30, 2^32) by shifting left 2 bits at a time; returns the count.

@@ -636,74 +636,63 @@ rotation_body:
   adc   \p3, ZERO
 .endm
 
-; r24:r25 = rsqrt_core_q15(r24:r25) (fx_math.cpp): the seed line of fx_rsqrt_seed, doubled
-; and clamped, then y (3 - x y^2) / 2 with its products exact (mulhi_u32_u16).
-; Clobbers r6-r13, r18-r27, r30, r31, r0, r1; needs ZERO = 0.
+; r24:r25 = rsqrt_core_q15(r24:r25) (fx_math.cpp): between the nodes a, b of
+; fx_rsqrt_node, y = a - (((a - b) t + 0x8000) >> 16) with t the Q16 position: t = d << 8
+; below x = 1/2 (d = x16 & 0xFF), d << 7 above (d = x16 & 0x1FF). Clobbers r18-r23, r26,
+; r27, r30, r31, r0, r1; needs ZERO = 0.
 .type rsqrt16, @function
 rsqrt16:
-  movw  r26, r24                ; X = x16
   mov   r30, r25
-  lsr   r30
-  lsr   r30
-  sbrs  r25, 7
+  clr   r22                     ; bit 8 of d
+  sbrc  r25, 7
   rjmp  1f
-  lsr   r30                     ; x >= 0.5: segment 4 + ((x16 >> 13) & 3)
-  andi  r30, 0x0C
-  subi  r30, -16
+  andi  r30, 0x3F               ; i = (x16 >> 8) & 63
   rjmp  2f
 1:
-  andi  r30, 0x0C               ; segment (x16 >> 12) & 3
+  lsr   r30
+  andi  r30, 0x3F
+  subi  r30, -64                ; i = 64 + ((x16 >> 9) & 63)
+  sbrc  r25, 0
+  inc   r22
 2:
   clr   r31
-  subi  r30, lo8(-(fx_rsqrt_seed))
-  sbci  r31, hi8(-(fx_rsqrt_seed))
+  lsl   r30
+  rol   r31
+  subi  r30, lo8(-(fx_rsqrt_node))
+  sbci  r31, hi8(-(fx_rsqrt_node))
   lpm   r18, Z+
-  lpm   r19, Z+
+  lpm   r19, Z+                 ; a
   lpm   r20, Z+
   lpm   r21, Z
-  UMUL  r22, r23, r24, r25, r20, r21, r26, r27      ; B x
-  sub   r18, r24
-  sbc   r19, r25                                    ; seed = A - hi16(B x)
-  lsl   r18
-  rol   r19
-  brcc  3f
-  ldi   r18, 0xFF                                   ; 2 seed > 0xFFFF: clamped
-  ldi   r19, 0xFF
+  movw  r30, r18
+  sub   r30, r20
+  sbc   r31, r21                ; D = a - b, below 2^10
+  mul   r30, r24
+  movw  r26, r0
+  mul   r31, r24
+  add   r27, r0
+  clr   r23
+  adc   r23, r1                 ; P = D (d & 0xFF) in r26:r27:r23
+  sbrc  r25, 7
+  rjmp  3f
+  lsl   r26                     ; below: (P + 128) >> 8 = P >> 8 + bit 7 of P
+  adc   r27, ZERO
+  adc   r23, ZERO
+  rjmp  4f
 3:
-  UMUL  r22, r23, r24, r25, r18, r19, r18, r19      ; y^2
-  UMUL  r6, r7, r8, r9, r22, r23, r26, r27          ; lo16(y^2) x
-  UMUL  r10, r11, r12, r13, r24, r25, r26, r27      ; hi16(y^2) x
-  add   r10, r8
-  adc   r11, r9
-  adc   r12, ZERO
-  adc   r13, ZERO                                   ; t = x y^2, Q30
-  ldi   r22, 0
-  ldi   r23, 0
-  ldi   r24, 0
-  ldi   r25, 0xC0
-  sub   r22, r10
-  sbc   r23, r11
-  sbc   r24, r12
-  sbc   r25, r13                                    ; h = 3 - x y^2, Q30
-  UMUL  r6, r7, r8, r9, r22, r23, r18, r19          ; lo16(h) y
-  UMUL  r10, r11, r12, r13, r24, r25, r18, r19      ; hi16(h) y
-  add   r10, r8
-  adc   r11, r9
-  adc   r12, ZERO
-  adc   r13, ZERO
-  ldi   r20, 0x40
-  add   r11, r20
-  adc   r12, ZERO
-  adc   r13, ZERO                                   ; + 0x4000
-  lsl   r11
-  rol   r12
-  rol   r13                                         ; >> 15: r13:r12, bit 31 in C
-  brcc  4f
-  ldi   r24, 0xFF
-  ldi   r25, 0xFF
-  ret
+  sbrs  r22, 0
+  rjmp  5f
+  add   r27, r30                ; + D 2^8 for bit 8 of d
+  adc   r23, r31
+5:
+  subi  r27, 0xFF               ; above: (P + 256) >> 9 = ((P >> 8) + 1) >> 1
+  sbci  r23, 0xFF
+  lsr   r23
+  ror   r27
 4:
-  movw  r24, r12
+  sub   r18, r27
+  sbc   r19, r23
+  movw  r24, r18
   ret
 .size rsqrt16, .-rsqrt16
 
