@@ -179,6 +179,16 @@ FX_AT(Work, p, K_P);
 FX_AT(ImuRaw, gyro, RAW_GYRO);
 FX_AT(ImuRaw, accel, RAW_ACCEL);
 FX_AT(ImuRaw, mag, RAW_MAG);
+FX_AT(ImuRaw, mag_valid, RAW_MAG_VALID);
+FX_AT(AhrsFx, flags, S_FLAGS);
+FX_AT(AhrsFx, accel_lo, S_ACCEL_LO);
+FX_AT(AhrsFx, accel_hi, S_ACCEL_HI);
+FX_AT(AhrsFx, zeta_on, S_ZETA_ON);
+static_assert(F_INIT == kAhrsInitialising && F_MAG_UNUSED == kAhrsMagUnused &&
+                  F_ACCEL_REJ == kAhrsAccelRejected && F_UNALIGNED == kAhrsHeadingUnaligned &&
+                  F_GYRO_SAT == kAhrsGyroSaturated && F_ACCEL_SAT == kAhrsAccelSaturated &&
+                  F_DT_CLAMPED == kAhrsDtClamped && !(FUSE_SLOW & 0x7F),
+              "the flags of core/avr/ahrs_fx_avr.h");
 #undef FX_AT
 static_assert(sizeof(AhrsFx) == 87, "AhrsFx size (ahrs_fx.h)");
 #endif
@@ -444,13 +454,28 @@ void ahrs_fx_gyro_bias(const AhrsFx* s, int32_t b[3]) {
 
 uint8_t ahrs_fx_update(AhrsFx* s, const ImuRaw& raw, uint32_t dt_us) {
   uint8_t flags = 0;
-  const uint8_t keep = static_cast<uint8_t>(s->flags & kAhrsHeadingUnaligned);
   uint16_t dt = 65535u;
   if (dt_us > 65535ul) {
     flags |= kAhrsDtClamped;
   } else {
     dt = static_cast<uint16_t>(dt_us);
   }
+#if defined(__AVR__)
+  // All of what follows but initialise() in one call of core/avr/ahrs_fx_avr.S: the same
+  // integers. (Its dt cache may be refreshed a sample earlier than below: it is a function
+  // of dt alone.)
+  if (dt != s->dt_us && !(s->flags & kAhrsInitialising)) dt_changed(s, dt);
+  {
+    Work k;
+    const uint8_t r = fx_avr_fuse(s, &k, &raw, flags);
+    if (r != FUSE_COLD) {
+      if (r & FUSE_SLOW) normalize_q(s->q_q30);
+      s->flags = static_cast<uint8_t>(r & ~FUSE_SLOW);
+      return s->flags;
+    }
+  }
+#endif
+  const uint8_t keep = static_cast<uint8_t>(s->flags & kAhrsHeadingUnaligned);
   if (saturated(raw.gyro)) flags |= kAhrsGyroSaturated;
   bool accel_ok = true;
   if (saturated(raw.accel)) {
@@ -464,19 +489,11 @@ uint8_t ahrs_fx_update(AhrsFx* s, const ImuRaw& raw, uint32_t dt_us) {
   if ((s->flags & kAhrsInitialising) || (keep && accel_ok && mag_ok)) {
     return initialise(s, raw, flags, accel_ok, mag_ok);
   }
-
+#if !defined(__AVR__)
   Work k;
   for (uint8_t i = 0; i < 4; ++i) k.u[i] = 0;
   if (!accel_ok) flags |= kAhrsAccelRejected;
   if (dt != s->dt_us) dt_changed(s, dt);
-#if defined(__AVR__)
-  // The stages below in one call of core/avr/ahrs_fx_avr.S, the same integers.
-  const uint8_t mode = static_cast<uint8_t>((accel_ok ? FUSE_ACCEL : 0) | (mag_ok ? FUSE_MAG : 0) |
-                                            (s->zeta_on ? FUSE_ZETA : 0));
-  const uint8_t done = fx_avr_fuse(s, &k, &raw, mode);
-  if (done & FUSE_SLOW) normalize_q(s->q_q30);
-  if (done & FUSE_CLAMPED) flags |= kAhrsDtClamped;
-#else
   for (uint8_t i = 0; i < 4; ++i) k.q[i] = q30_to_q15(s->q_q30[i]);
   if (accel_ok) {
     unit3(raw.accel, true, k.a);                  // (24)
@@ -502,8 +519,8 @@ uint8_t ahrs_fx_update(AhrsFx* s, const ImuRaw& raw, uint32_t dt_us) {
   }
   if (increment(s, &k, raw.gyro)) flags |= kAhrsDtClamped;  // (49), (12), (43)
   integrate(s, &k);                                          // (42)
-#endif
   s->flags = static_cast<uint8_t>(flags | keep);
+#endif
   return s->flags;
 }
 

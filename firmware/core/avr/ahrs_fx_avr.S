@@ -513,30 +513,6 @@ q15_of:
 .endm
 .size q15_of, .-q15_of
 
-; void fx_avr_q15(const int32_t q_q30[4], int16_t q15[4]): q15[i] = q30_to_q15(q_q30[i])
-.global fx_avr_q15
-.type fx_avr_q15, @function
-fx_avr_q15:
-  movw  r26, r24
-  movw  r30, r22
-  ldi   r18, 4
-1:
-  ld    r24, X+
-  ld    r25, X+
-  ld    r20, X+
-  ld    r21, X+
-  push  r27
-  push  r26
-  movw  r26, r20
-  rcall q15_of
-  pop   r26
-  pop   r27
-  st    Z+, r24
-  st    Z+, r25
-  dec   r18
-  brne  1b
-  ret
-.size fx_avr_q15, .-fx_avr_q15
 
 ; void fx_avr_rotation(Work* k, uint8_t first_row): rotation_rows (ahrs_fx.cpp): the rows
 ; of R(q) from first_row (0 or 2) on, from the Q15 quaternion k->q.
@@ -1768,12 +1744,13 @@ direction_body:
 
 
 ; fx_avr_fuse keeps its arguments on its own stack frame while the stages run (they use
-; every register): SP+1.. holds s, k, raw, mode and the clamped flag.
+; every register): SP+1.. holds s, k, raw, mode, the flags and the clamped flag.
 #define ARG_S 1
 #define ARG_K 3
 #define ARG_RAW 5
 #define ARG_MODE 7
-#define ARG_CLAMPED 8
+#define ARG_FLAGS 8
+#define ARG_CLAMPED 9
 .macro ARG reg, off             ; reg = that byte of the frame (Z = SP)
   in    r30, 0x3D
   in    r31, 0x3E
@@ -1786,25 +1763,166 @@ direction_body:
   ldd   \hi, Z+\off+1
 .endm
 
-; uint8_t fx_avr_fuse(AhrsFx* s, Work* k, const ImuRaw* raw, uint8_t mode): the
-; per-sample stages of ahrs_fx_update in one call (one register save instead of seven; no static storage):
-; the Q15 q; with FUSE_ACCEL the unit accelerometer, R(q) (all rows with FUSE_MAG, else row
-; 2), with FUSE_MAG the unit field, the gradient terms and u; then the bias (FUSE_ZETA) and
-; increment, and the integration. Returns FUSE_CLAMPED when p was clamped and FUSE_SLOW
-; when normalize_q must finish |q| = 1.
+; T = the int16 at X (advanced) sits at a rail: 32767 or -32768 (saturated(), ahrs_fx.cpp)
+.macro RAIL
+  ld    r20, X+
+  ld    r21, X+
+  subi  r21, 0x80               ; hi ^ 0x80: 0xFF with lo 0xFF, or 0x00 with lo 0x00
+  cp    r21, r20
+  brne  1f
+  subi  r20, 0xFF
+  cpi   r20, 2
+  brsh  1f
+  set
+1:
+.endm
+
+; uint8_t fx_avr_fuse(AhrsFx* s, Work* k, const ImuRaw* raw, uint8_t flags): one whole
+; ahrs_fx_update past its dt handling (flags holds kAhrsDtClamped when dt was clamped, and
+; s->dt_us is dt). The sample's flags: saturated channels, the |f|^2 window, the field's
+; validity; then 0xFF, doing nothing, when the sample needs initialise() (the C++ runs it).
+; Otherwise the stages, in one call (one register save instead of seven; no static
+; storage): the Q15 q; with an accepted accelerometer the unit accelerometer, R(q) (all
+; rows with the field, else row 2), with the field the unit field, the gradient terms and
+; u; then the bias (zeta on) and increment, and the integration. Returns the new flags, with
+; FUSE_SLOW when normalize_q must finish |q| = 1.
 .global fx_avr_fuse
 .type fx_avr_fuse, @function
 fx_avr_fuse:
   PUSH_ALL
   push  r1                      ; clamped
-  push  r18
+  push  r18                     ; flags
+  push  r18                     ; mode
   push  r21
   push  r20
   push  r23
   push  r22
   push  r25
   push  r24
-  call  fx_avr_q15              ; (s->q_q30 is at s, k->q at k)
+  clr   ZERO
+  movw  r26, r20                ; X = raw
+  movw  r10, r20                ; raw
+  movw  r28, r24                ; Y = s
+  ; gyro and accelerometer at a rail
+  clt
+  RAIL
+  RAIL
+  RAIL
+  brtc  1f
+  ori   r18, F_GYRO_SAT
+1:
+  clt
+  RAIL
+  RAIL
+  RAIL
+  ldi   r19, FUSE_ACCEL
+  brtc  2f
+  ori   r18, F_ACCEL_SAT
+  clr   r19
+2:
+  ; |f|^2 in [accel_lo, accel_hi]
+  movw  r30, r10                ; Z = raw
+  ldd   r16, Z+RAW_ACCEL
+  ldd   r17, Z+RAW_ACCEL+1
+  MULSS r2, r3, r4, r5, r16, r17, r16, r17
+  ldd   r16, Z+RAW_ACCEL+2
+  ldd   r17, Z+RAW_ACCEL+3
+  MACC  r2, r3, r4, r5, r16, r17, r16, r17
+  ldd   r16, Z+RAW_ACCEL+4
+  ldd   r17, Z+RAW_ACCEL+5
+  MACC  r2, r3, r4, r5, r16, r17, r16, r17
+  ldd   r20, Y+S_ACCEL_LO
+  cp    r2, r20
+  ldd   r20, Y+S_ACCEL_LO+1
+  cpc   r3, r20
+  ldd   r20, Y+S_ACCEL_LO+2
+  cpc   r4, r20
+  ldd   r20, Y+S_ACCEL_LO+3
+  cpc   r5, r20
+  brlo  3f                      ; f2 < lo
+  ldd   r20, Y+S_ACCEL_HI
+  cp    r20, r2
+  ldd   r20, Y+S_ACCEL_HI+1
+  cpc   r20, r3
+  ldd   r20, Y+S_ACCEL_HI+2
+  cpc   r20, r4
+  ldd   r20, Y+S_ACCEL_HI+3
+  cpc   r20, r5
+  brsh  4f                      ; f2 <= hi
+3:
+  clr   r19
+4:
+  ; the field: valid and not zero
+  ldd   r20, Z+RAW_MAG_VALID
+  tst   r20
+  breq  5f
+  ldd   r20, Z+RAW_MAG
+  ldd   r21, Z+RAW_MAG+1
+  or    r20, r21
+  ldd   r21, Z+RAW_MAG+2
+  or    r20, r21
+  ldd   r21, Z+RAW_MAG+3
+  or    r20, r21
+  ldd   r21, Z+RAW_MAG+4
+  or    r20, r21
+  ldd   r21, Z+RAW_MAG+5
+  or    r20, r21
+  breq  5f
+  ori   r19, FUSE_MAG
+  rjmp  6f
+5:
+  ori   r18, F_MAG_UNUSED
+6:
+  ; initialise() when initialising, or unaligned with an accelerometer and a field
+  ldd   r20, Y+S_FLAGS
+  sbrc  r20, 0                  ; F_INIT
+  rjmp  .Lcold
+  andi  r20, F_UNALIGNED
+  breq  7f
+  or    r18, r20                ; (keep)
+  cpi   r19, FUSE_ACCEL | FUSE_MAG
+  brne  7f
+.Lcold:
+  ldi   r24, 0xFF
+  rjmp  .Lout
+7:
+  sbrs  r19, FUSE_ACCEL_BIT
+  ori   r18, F_ACCEL_REJ
+  movw  r30, r28
+  subi  r30, lo8(-(S_ZETA_ON))
+  sbci  r31, hi8(-(S_ZETA_ON))
+  ld    r20, Z
+  tst   r20
+  breq  8f
+  ori   r19, FUSE_ZETA
+8:
+  in    r30, 0x3D
+  in    r31, 0x3E
+  std   Z+ARG_FLAGS, r18
+  std   Z+ARG_MODE, r19
+  ; u = 0; the Q15 q (s->q_q30 is at s, k->q at k)
+  ldd   r26, Z+ARG_K
+  ldd   r27, Z+ARG_K+1
+  movw  r30, r26
+  std   Z+K_U+0, ZERO
+  std   Z+K_U+1, ZERO
+  std   Z+K_U+2, ZERO
+  std   Z+K_U+3, ZERO
+  std   Z+K_U+4, ZERO
+  std   Z+K_U+5, ZERO
+  std   Z+K_U+6, ZERO
+  std   Z+K_U+7, ZERO
+  ldi   r18, 4
+9:
+  ld    r24, Y+
+  ld    r25, Y+
+  ld    r26, Y+
+  ld    r27, Y+
+  call  q15_of
+  st    Z+, r24
+  st    Z+, r25
+  dec   r18
+  brne  9b
   ARG   r18, ARG_MODE
   sbrs  r18, FUSE_ACCEL_BIT
   rjmp  1f
@@ -1851,9 +1969,16 @@ fx_avr_fuse:
   ARGW  r24, r25, ARG_S
   ARGW  r22, r23, ARG_K
   call  integrate_body
-  lsl   r24                     ; FUSE_SLOW = 2
+  lsr   r24                     ; FUSE_SLOW (bit 7) from bit 0
+  ror   r24
+  ARG   r25, ARG_FLAGS
+  or    r24, r25
   ARG   r25, ARG_CLAMPED
-  or    r24, r25                ; FUSE_CLAMPED = 1
+  tst   r25
+  breq  .Lout
+  ori   r24, F_DT_CLAMPED
+.Lout:
+  pop   r0
   pop   r0
   pop   r0
   pop   r0

@@ -8,6 +8,10 @@
 #define S_BIAS 16        // int32_t gyro_bias_q16[3]
 #define S_GRESID 28      // int16_t gyro_resid_q16[3]
 #define S_PRESID 34      // int16_t p_resid[4]
+#define S_FLAGS 42       // uint8_t flags
+#define S_ACCEL_LO 55    // uint32_t accel_lo
+#define S_ACCEL_HI 59    // uint32_t accel_hi
+#define S_ZETA_ON 67     // bool zeta_on
 #define S_KDT 70         // uint16_t kdt
 #define S_BDT 72         // uint32_t bdt
 #define S_ZDT 76         // uint32_t zdt
@@ -19,6 +23,16 @@
 #define RAW_GYRO 0      // int16_t gyro[3]
 #define RAW_ACCEL 6     // int16_t accel[3]
 #define RAW_MAG 12      // int16_t mag[3]
+#define RAW_MAG_VALID 18  // bool mag_valid
+
+// AhrsFxFlag (ahrs_fx.h)
+#define F_INIT 0x01
+#define F_MAG_UNUSED 0x02
+#define F_ACCEL_REJ 0x04
+#define F_UNALIGNED 0x08
+#define F_GYRO_SAT 0x10
+#define F_ACCEL_SAT 0x20
+#define F_DT_CLAMPED 0x40
 
 // fx_avr_fuse's mode bits and result
 #define FUSE_ACCEL_BIT 0
@@ -27,8 +41,8 @@
 #define FUSE_ACCEL (1 << FUSE_ACCEL_BIT)
 #define FUSE_MAG (1 << FUSE_MAG_BIT)
 #define FUSE_ZETA (1 << FUSE_ZETA_BIT)
-#define FUSE_CLAMPED 1
-#define FUSE_SLOW 2
+#define FUSE_SLOW 0x80   // in fx_avr_fuse's result: normalize_q must finish |q| = 1
+#define FUSE_COLD 0xFF   // fx_avr_fuse's result when initialise() must run
 
 // Work (ahrs_fx.cpp)
 #define K_Q 0    // int16_t q[4]
@@ -49,11 +63,12 @@ void fx_avr_rotation(void* k, uint8_t first_row);
 // unit_from_normalized(g, n, out) and unit3(in, negate, out) (0 for a zero vector)
 void fx_avr_unit_n(const int16_t* g, uint8_t n, int16_t* out);
 uint8_t fx_avr_unit3(const int16_t in[3], uint8_t negate, int16_t out[3]);
-// The per-sample stages of ahrs_fx_update in one call, mode FUSE_*: the Q15 q; with
-// FUSE_ACCEL unit3(accel), rotation_rows, with FUSE_MAG unit3(mag), the gradient terms
-// (cross_into, radial_term, field_terms) and u (normalize_n, unit_from_normalized); the bias
-// update with FUSE_ZETA, increment and integrate. Returns FUSE_CLAMPED when p was clamped
-// and FUSE_SLOW when normalize_q must finish |q| = 1.
-uint8_t fx_avr_fuse(void* s, void* k, const void* raw, uint8_t mode);
+// ahrs_fx_update past its dt handling, in one call (flags: kAhrsDtClamped or 0): the
+// sample's flags, then FUSE_COLD when initialise() must run (nothing done), else the
+// stages: the Q15 q; with the accelerometer accepted unit3(accel), rotation_rows, with a
+// field unit3(mag), the gradient terms (cross_into, radial_term, field_terms) and u
+// (normalize_n, unit_from_normalized); the bias update with zeta on, increment and
+// integrate. Returns the new flags, with FUSE_SLOW when normalize_q must finish |q| = 1.
+uint8_t fx_avr_fuse(void* s, void* k, const void* raw, uint8_t flags);
 }
 #endif
