@@ -672,23 +672,85 @@ rsqrt16:
   ret
 .size rsqrt16, .-rsqrt16
 
-; The body of unit_from_normalized (ahrs_fx.cpp): Y = g, r14 = n, r16:r17 = out (out may
-; equal g: each g[i] is read before out[i] is written). ZERO = 0. Clobbers r2-r13,
-; r16-r27, r30, r31, T.
-.type unit_core, @function
-unit_core:
+; r4:r5 = the output word of unit_from_normalized for p = g y (r2-r5) and k = T:
+; k = 0: hi16(p + 0x8000); k = 1: sat16((p + 0x4000) >> 15). Clobbers r18.
+.type unit_round, @function
+unit_round:
+  brts  1f
+  ldi   r18, 0x80
+  add   r3, r18
+  adc   r4, ZERO
+  adc   r5, ZERO
+  ret
+1:
+  ldi   r18, 0x40
+  add   r3, r18
+  adc   r4, ZERO
+  adc   r5, ZERO
+  lsl   r3
+  rol   r4
+  rol   r5                      ; bit 31 of p + 0x4000 in C
+  brcs  2f
+  sbrs  r5, 7
+  ret
+  ldi   r18, 0xFF               ; >= 2^15: 32767
+  mov   r4, r18
+  ldi   r18, 0x7F
+  mov   r5, r18
+  ret
+2:
+  sbrc  r5, 7
+  ret
+  clr   r4                      ; < -2^15: -32768
+  ldi   r18, 0x80
+  mov   r5, r18
+  ret
+.size unit_round, .-unit_round
+
+; Y+ = the output word for g (gl:gl+1) times y (r20:r21)
+.macro UNIT_OUT gl, gh
+  movw  r16, \gl
+  mulsu r17, r21
+  movw  r4, r0
+  mul   r16, r20
+  movw  r2, r0
+  mulsu r17, r20
+  sbc   r5, ZERO
+  add   r3, r0
+  adc   r4, r1
+  adc   r5, ZERO
+  mul   r16, r21
+  add   r3, r0
+  adc   r4, r1
+  adc   r5, ZERO                ; p = g y
+  rcall unit_round
+  st    Y+, r4
+  st    Y+, r5
+.endm
+
+; unit_from_normalized (ahrs_fx.cpp) from registers: g0 r6:r7, g1 r8:r9, g2 r10:r11 (n >= 3),
+; g3 r12:r13 (n = 4), n = r14 (2..4), the largest magnitude in [2^14, 2^15); the n words
+; of the unit vector to Y+ (advanced). Clobbers r0-r5, r16-r27, r30, r31, T; ZERO = 0.
+.type unit_tail, @function
+unit_tail:
   clr   r2
   clr   r3
   movw  r4, r2
-  mov   r20, r14
-  movw  r30, r28
+  movw  r16, r6
+  MACC  r2, r3, r4, r5, r16, r17, r16, r17
+  movw  r16, r8
+  MACC  r2, r3, r4, r5, r16, r17, r16, r17
+  mov   r24, r14
+  cpi   r24, 3
+  brlo  1f
+  movw  r16, r10
+  MACC  r2, r3, r4, r5, r16, r17, r16, r17
+  cpi   r24, 4
+  brlo  1f
+  movw  r16, r12
+  MACC  r2, r3, r4, r5, r16, r17, r16, r17
 1:
-  ld    r18, Z+
-  ld    r19, Z+
-  MACC  r2, r3, r4, r5, r18, r19, r18, r19
-  dec   r20
-  brne  1b                      ; sum g^2, in [2^28, 2^32)
-  clt
+  clt                           ; sum g^2 in [2^28, 2^32)
   mov   r24, r5
   cpi   r24, 0x40
   brsh  2f
@@ -711,73 +773,43 @@ unit_core:
 3:
   rcall rsqrt16
   movw  r20, r24                ; y
-  movw  r6, r16                 ; out
-  movw  r30, r28                ; Z = g
-  mov   r22, r14
+  UNIT_OUT r6, r7
+  UNIT_OUT r8, r9
+  mov   r24, r14
+  cpi   r24, 3
+  brlo  4f
+  UNIT_OUT r10, r11
+  cpi   r24, 4
+  brlo  4f
+  UNIT_OUT r12, r13
 4:
-  ld    r16, Z+
-  ld    r17, Z+
-  mulsu r17, r21
-  movw  r4, r0
-  mul   r16, r20
-  movw  r2, r0
-  mulsu r17, r20
-  sbc   r5, ZERO
-  add   r3, r0
-  adc   r4, r1
-  adc   r5, ZERO
-  mul   r16, r21
-  add   r3, r0
-  adc   r4, r1
-  adc   r5, ZERO                ; p = g y
-  brts  5f
-  ldi   r18, 0x80               ; k = 0: hi16(p + 0x8000)
-  add   r3, r18
-  adc   r4, ZERO
-  adc   r5, ZERO
-  rjmp  6f
-5:
-  ldi   r18, 0x40               ; k = 1: sat16((p + 0x4000) >> 15)
-  add   r3, r18
-  adc   r4, ZERO
-  adc   r5, ZERO
-  lsl   r3
-  rol   r4
-  rol   r5
-  brcs  7f
-  sbrs  r5, 7
-  rjmp  6f
-  ldi   r18, 0xFF
-  mov   r4, r18
-  ldi   r18, 0x7F
-  mov   r5, r18
-  rjmp  6f
-7:
-  sbrc  r5, 7
-  rjmp  6f
-  clr   r4
-  ldi   r18, 0x80
-  mov   r5, r18
-6:
-  movw  r26, r6
-  st    X+, r4
-  st    X+, r5
-  movw  r6, r26
-  dec   r22
-  brne  4b
   ret
-.size unit_core, .-unit_core
+.size unit_tail, .-unit_tail
 
 ; void fx_avr_unit_n(const int16_t* g, uint8_t n, int16_t* out): unit_from_normalized
+; (n = 2..4; out may be g)
 .global fx_avr_unit_n
 .type fx_avr_unit_n, @function
 fx_avr_unit_n:
   PUSH_ALL
-  movw  r28, r24
+  movw  r30, r24
   mov   r14, r22
-  movw  r16, r20
+  movw  r28, r20
   clr   ZERO
-  rcall unit_core
+  ld    r6, Z+
+  ld    r7, Z+
+  ld    r8, Z+
+  ld    r9, Z+
+  cpi   r22, 3
+  brlo  1f
+  ld    r10, Z+
+  ld    r11, Z+
+  cpi   r22, 4
+  brlo  1f
+  ld    r12, Z+
+  ld    r13, Z+
+1:
+  rcall unit_tail
   clr   r1
   POP_ALL
   ret
@@ -785,8 +817,8 @@ fx_avr_unit_n:
 
 ; uint8_t fx_avr_unit3(const int16_t in[3], uint8_t negate, int16_t out[3]): unit3
 ; (ahrs_fx.cpp): -32768 read as -32767, negated when asked, shifted left until the largest
-; magnitude is in [2^14, 2^15) (normalize_n of values below 2^15), then unit_core in place.
-; Returns 0 for a zero vector (out then holds its zeros; the callers never pass one).
+; magnitude is in [2^14, 2^15) (normalize_n of values below 2^15), then unit_tail.
+; Returns 0 for a zero vector (out then holds zeros; the callers never pass one).
 .global fx_avr_unit3
 .type fx_avr_unit3, @function
 fx_avr_unit3:
@@ -796,6 +828,36 @@ fx_avr_unit3:
   POP_ALL
   ret
 .size fx_avr_unit3, .-fx_avr_unit3
+
+; dst = the next int16 at Z (advanced), -32768 read as -32767, negated when r22 != 0;
+; its magnitude ORed into r24:r25. Clobbers r16-r18.
+.macro LOAD_C dl
+  ld    r16, Z+
+  ld    r17, Z+
+  cpi   r16, 0x00
+  ldi   r18, 0x80
+  cpc   r17, r18
+  brne  1f
+  ldi   r16, 0x01               ; -32768 -> -32767
+1:
+  tst   r22
+  breq  2f
+  com   r17                     ; negate
+  neg   r16
+  sbci  r17, 0xFF
+2:
+  movw  \dl, r16
+  sbrs  r17, 7
+  rjmp  3f
+  com   r17                     ; |c| (c != -32768 here)
+  neg   r16
+  sbci  r17, 0xFF
+3:
+  or    r24, r16
+  or    r25, r17
+.endm
+
+; unit3_body (in r24:r25, negate r22, out r20:r21) -> r24: unit3, Y = out (advanced).
 .type unit3_body, @function
 unit3_body:
   clr   ZERO
@@ -803,83 +865,48 @@ unit3_body:
   movw  r28, r20                ; Y = out
   clr   r24                     ; mx
   clr   r25
-  ldi   r26, 3
-  movw  r2, r28
-1:
-  ld    r18, Z+
-  ld    r19, Z+
-  cpi   r18, 0x00
-  ldi   r27, 0x80
-  cpc   r19, r27
-  brne  2f
-  ldi   r18, 0x01               ; -32768 -> -32767
-2:
-  tst   r22
-  breq  3f
-  com   r19                     ; negate
-  neg   r18
-  sbci  r19, 0xFF
-3:
-  st    Y+, r18
-  st    Y+, r19
-  sbrs  r19, 7
-  rjmp  4f
-  com   r19                     ; |c| for the magnitude (c != -32768 here)
-  neg   r18
-  sbci  r19, 0xFF
-4:
-  or    r24, r18
-  or    r25, r19
-  dec   r26
-  brne  1b
-  movw  r28, r2                 ; Y = out again
+  LOAD_C r6
+  LOAD_C r8
+  LOAD_C r10
   sbiw  r24, 0
   brne  5f
-  clr   r24                     ; zero vector
-  rjmp  9f
+  st    Y+, ZERO                ; zero vector
+  st    Y+, ZERO
+  st    Y+, ZERO
+  st    Y+, ZERO
+  st    Y+, ZERO
+  st    Y+, ZERO
+  clr   r24
+  ret
 5:
-  ldd   r18, Y+0
-  ldd   r19, Y+1
-  ldd   r20, Y+2
-  ldd   r21, Y+3
-  ldd   r22, Y+4
-  ldd   r23, Y+5
   cpi   r24, 0x40               ; whole bytes first: mx < 2^6 -> << 8
   cpc   r25, ZERO
   brsh  6f
-  mov   r19, r18
-  clr   r18
-  mov   r21, r20
-  clr   r20
-  mov   r23, r22
-  clr   r22
+  mov   r7, r6
+  clr   r6
+  mov   r9, r8
+  clr   r8
+  mov   r11, r10
+  clr   r10
   mov   r25, r24
   clr   r24
 6:
   sbrc  r25, 6
   rjmp  7f                      ; mx >= 2^14
-  lsl   r18
-  rol   r19
-  lsl   r20
-  rol   r21
-  lsl   r22
-  rol   r23
+  lsl   r6
+  rol   r7
+  lsl   r8
+  rol   r9
+  lsl   r10
+  rol   r11
   lsl   r24
   rol   r25
   rjmp  6b
 7:
-  std   Y+0, r18
-  std   Y+1, r19
-  std   Y+2, r20
-  std   Y+3, r21
-  std   Y+4, r22
-  std   Y+5, r23
   ldi   r24, 3
   mov   r14, r24
-  movw  r16, r28
-  rcall unit_core
+  rcall unit_tail
   ldi   r24, 1
-9:
   ret
 .size unit3_body, .-unit3_body
 
@@ -1522,224 +1549,223 @@ increment_body:
   ret
 .size increment_body, .-increment_body
 
-; r16-r19 |= |v| for v in a0-a3 (r20, r21, r26, r27 scratch)
+; r10-r13 |= |v| for v in a0-a3 (r6-r9 scratch)
 .macro ABS_OR a0, a1, a2, a3
-  movw  r20, \a0
-  movw  r26, \a2
-  sbrs  r27, 7
+  movw  r6, \a0
+  movw  r8, \a2
+  sbrs  r9, 7
   rjmp  1f
-  com   r20
-  com   r21
-  com   r26
-  com   r27
-  subi  r20, 0xFF
-  sbci  r21, 0xFF
-  sbci  r26, 0xFF
-  sbci  r27, 0xFF
+  com   r6
+  com   r7
+  com   r8
+  com   r9
+  sec
+  adc   r6, ZERO
+  adc   r7, ZERO
+  adc   r8, ZERO
+  adc   r9, ZERO
 1:
-  or    r16, r20
-  or    r17, r21
-  or    r18, r26
-  or    r19, r27
+  or    r10, r6
+  or    r11, r7
+  or    r12, r8
+  or    r13, r9
 .endm
 
-; r24:r25 = the block-floating-point int16 of r2-r5 (normalize_n's out[i]):
-; r = r14 > 0: round(x 2^-r) = ((x >> (r - 1)) + 1) >> 1, then 32767 at most;
-; else x << l (l = r20). Clobbers r2-r5, r26, r27.
-.type bfp16, @function
-bfp16:
-  tst   r14
-  breq  4f
-  mov   r26, r14
-  dec   r26
-1:
-  cpi   r26, 8
-  brlo  2f
-  mov   r2, r3
-  mov   r3, r4
-  mov   r4, r5
-  lsl   r5
-  sbc   r5, r5
-  subi  r26, 8
-  rjmp  1b
+; a0-a3 >>= 8 (arithmetic)
+.macro SHR8 a0, a1, a2, a3
+  mov   \a0, \a1
+  mov   \a1, \a2
+  mov   \a2, \a3
+  lsl   \a3
+  sbc   \a3, \a3
+.endm
+.macro ASR32 a0, a1, a2, a3
+  asr   \a3
+  ror   \a2
+  ror   \a1
+  ror   \a0
+.endm
+
+; d0:d1 = ((a >> (r - 1)) + 1) >> 1 saturated at 32767, a (a0-a3) already shifted by r - 1:
+; normalize_n's rounded word. Clobbers r31.
+.macro ROUND_SAT a0, a1, a2, a3, d0, d1
+  sec
+  adc   \a0, ZERO
+  adc   \a1, ZERO
+  adc   \a2, ZERO
+  adc   \a3, ZERO
+  ASR32 \a0, \a1, \a2, \a3
+  sbrc  \a3, 7
+  rjmp  1f                      ; negative: the low word as it is (>= -32768)
+  mov   r31, \a3
+  or    r31, \a2
+  brne  2f
+  sbrs  \a1, 7
+  rjmp  1f
 2:
-  tst   r26
-  breq  3f
-  asr   r5
-  ror   r4
-  ror   r3
-  ror   r2
-  dec   r26
-  rjmp  2b
-3:
-  ldi   r27, 1
-  add   r2, r27
-  adc   r3, ZERO
-  adc   r4, ZERO
-  adc   r5, ZERO
-  asr   r5
-  ror   r4
-  ror   r3
-  ror   r2
-4:
-  sbrc  r5, 7
-  rjmp  6f                      ; negative: the low word as it is
-  mov   r26, r4
-  or    r26, r5
-  brne  5f
-  sbrs  r3, 7
-  rjmp  6f
-5:
-  ldi   r26, 0xFF               ; > 32767
-  mov   r2, r26
-  ldi   r26, 0x7F
-  mov   r3, r26
-6:
-  mov   r26, r20
-7:
-  tst   r26
-  breq  8f
-  lsl   r2
-  rol   r3
-  dec   r26
-  rjmp  7b
-8:
-  movw  r24, r2
-  ret
-.size bfp16, .-bfp16
+  ldi   r31, 0xFF               ; > 32767
+  mov   \a0, r31
+  ldi   r31, 0x7F
+  mov   \a1, r31
+1:
+  movw  \d0, \a0
+.endm
 
 ; direction_body (k r24:r25): (44) u = (s, v) / |(s, v)| as in ahrs_fx_update: s (Q27)
-; saturated to Q29 range and times 4, normalize_n of (4 s, v) into u, then unit_core in
-; place. u is left as it is (0) when (s, v) = 0.
+; saturated to the Q29 range and times 4, normalize_n of (4 s, v), then unit_tail into u.
+; u is left as it is (0) when (s, v) = 0. All four values stay in registers: 4 s in
+; r16-r19, v0 r20-r23, v1 r24-r27, v2 r2-r5; the words g into r6-r13.
 .type direction_body, @function
 direction_body:
   clr   ZERO
   movw  r28, r24
-  ZK    K_V
-  ldd   r2, Z+K_S-K_V
-  ldd   r3, Z+K_S-K_V+1
-  ldd   r4, Z+K_S-K_V+2
-  ldd   r5, Z+K_S-K_V+3
-  mov   r24, r5
-  cpi   r24, 0x20
+  adiw  r28, K_V                ; Y = k->v (ldd reaches 63 bytes)
+  ldd   r16, Y+K_S-K_V
+  ldd   r17, Y+K_S-K_V+1
+  ldd   r18, Y+K_S-K_V+2
+  ldd   r19, Y+K_S-K_V+3
+  cpi   r19, 0x20
   brlo  2f
-  cpi   r24, 0xE0
+  cpi   r19, 0xE0
   brsh  2f
-  sbrc  r24, 7
+  sbrc  r19, 7
   rjmp  1f
-  ldi   r24, 0xFF               ; >= 2^29: 2^29 - 1
-  mov   r2, r24
-  mov   r3, r24
-  mov   r4, r24
-  ldi   r24, 0x1F
-  mov   r5, r24
+  ldi   r16, 0xFF               ; >= 2^29: 2^29 - 1
+  ldi   r17, 0xFF
+  ldi   r18, 0xFF
+  ldi   r19, 0x1F
   rjmp  2f
 1:
-  clr   r2                      ; < -2^29: -2^29
-  clr   r3
-  clr   r4
-  ldi   r24, 0xE0
-  mov   r5, r24
+  ldi   r16, 0                  ; < -2^29: -2^29
+  ldi   r17, 0
+  ldi   r18, 0
+  ldi   r19, 0xE0
 2:
-  lsl   r2
-  rol   r3
-  rol   r4
-  rol   r5
-  lsl   r2
-  rol   r3
-  rol   r4
-  rol   r5                      ; 4 s
-  ld    r6, Z+
-  ld    r7, Z+
-  ld    r8, Z+
-  ld    r9, Z+
-  ld    r10, Z+
-  ld    r11, Z+
-  ld    r12, Z+
-  ld    r13, Z+
-  ld    r22, Z+
-  ld    r23, Z+
-  ld    r24, Z+
-  ld    r25, Z+
-  clr   r16
-  clr   r17
-  movw  r18, r16
+  lsl   r16
+  rol   r17
+  rol   r18
+  rol   r19
+  lsl   r16
+  rol   r17
+  rol   r18
+  rol   r19                     ; 4 s
+  ldd   r20, Y+0
+  ldd   r21, Y+1
+  ldd   r22, Y+2
+  ldd   r23, Y+3
+  ldd   r24, Y+4
+  ldd   r25, Y+5
+  ldd   r26, Y+6
+  ldd   r27, Y+7
+  ldd   r2, Y+8
+  ldd   r3, Y+9
+  ldd   r4, Y+10
+  ldd   r5, Y+11
+  clr   r10
+  clr   r11
+  movw  r12, r10
+  ABS_OR r16, r17, r18, r19
+  ABS_OR r20, r21, r22, r23
+  ABS_OR r24, r25, r26, r27
   ABS_OR r2, r3, r4, r5
-  ABS_OR r6, r7, r8, r9
-  ABS_OR r10, r11, r12, r13
-  ABS_OR r22, r23, r24, r25
-  mov   r20, r16
-  or    r20, r17
-  or    r20, r18
-  or    r20, r19
+  mov   r30, r10
+  or    r30, r11
+  or    r30, r12
+  or    r30, r13
   brne  3f
-  rjmp  9f                      ; all zero: no correction
+  ret                           ; all zero: no correction
 3:
   clr   r14                     ; r
 4:
-  tst   r19
+  tst   r13
   brne  5f
-  cpi   r18, 0x80
+  mov   r30, r12
+  cpi   r30, 0x80
   brlo  6f
 5:
-  mov   r16, r17                ; mx >= 2^23: a byte at a time
-  mov   r17, r18
-  mov   r18, r19
-  clr   r19
-  ldi   r20, 8
-  add   r14, r20
+  mov   r10, r11                ; mx >= 2^23: a byte at a time
+  mov   r11, r12
+  mov   r12, r13
+  clr   r13
+  ldi   r30, 8
+  add   r14, r30
   rjmp  4b
 6:
-  tst   r18
+  tst   r12
   brne  7f
-  cpi   r17, 0x80
+  mov   r30, r11
+  cpi   r30, 0x80
   brlo  8f
 7:
-  lsr   r18                     ; mx >= 2^15: a bit at a time
-  ror   r17
-  ror   r16
+  lsr   r12                     ; mx >= 2^15: a bit at a time
+  ror   r11
+  ror   r10
   inc   r14
   rjmp  6b
 8:
-  clr   r20                     ; l
-10:
-  cpi   r17, 0x40
-  brsh  11f
-  lsl   r16
-  rol   r17
-  inc   r20
-  rjmp  10b
-11:
-  ; the four int16 into k->u
-  movw  r16, r22                ; v2 aside (bfp16 keeps r16-r19... not r24, r25)
-  movw  r18, r24
-  rcall bfp16
-  std   Y+K_U+0, r24
-  std   Y+K_U+1, r25
-  movw  r2, r6
-  movw  r4, r8
-  rcall bfp16
-  std   Y+K_U+2, r24
-  std   Y+K_U+3, r25
-  movw  r2, r10
-  movw  r4, r12
-  rcall bfp16
-  std   Y+K_U+4, r24
-  std   Y+K_U+5, r25
-  movw  r2, r16
-  movw  r4, r18
-  rcall bfp16
-  std   Y+K_U+6, r24
-  std   Y+K_U+7, r25
-  ldi   r24, 4
-  mov   r14, r24
-  movw  r16, r28
-  subi  r16, lo8(-(K_U))
-  sbci  r17, hi8(-(K_U))
-  movw  r28, r16                ; Y = g = out = k->u
-  rcall unit_core
+  clr   r31                     ; l
 9:
-  ret
+  mov   r30, r11
+  cpi   r30, 0x40
+  brsh  10f
+  lsl   r10
+  rol   r11
+  inc   r31
+  rjmp  9b
+10:
+  tst   r14
+  brne  18f
+  rjmp  15f
+18:
+  mov   r30, r14                ; r > 0 (l = 0): shift all four by r - 1, then round
+  dec   r30
+11:
+  cpi   r30, 8
+  brlo  12f
+  SHR8  r16, r17, r18, r19
+  SHR8  r20, r21, r22, r23
+  SHR8  r24, r25, r26, r27
+  SHR8  r2, r3, r4, r5
+  subi  r30, 8
+  rjmp  11b
+12:
+  tst   r30
+  breq  13f
+  ASR32 r16, r17, r18, r19
+  ASR32 r20, r21, r22, r23
+  ASR32 r24, r25, r26, r27
+  ASR32 r2, r3, r4, r5
+  dec   r30
+  rjmp  12b
+13:
+  ROUND_SAT r16, r17, r18, r19, r6, r7
+  ROUND_SAT r20, r21, r22, r23, r8, r9
+  ROUND_SAT r24, r25, r26, r27, r10, r11
+  ROUND_SAT r2, r3, r4, r5, r12, r13
+  rjmp  17f
+15:
+  movw  r6, r16                 ; r = 0: the low words, shifted left by l
+  movw  r8, r20
+  movw  r10, r24
+  movw  r12, r2
+16:
+  tst   r31
+  breq  17f
+  lsl   r6
+  rol   r7
+  lsl   r8
+  rol   r9
+  lsl   r10
+  rol   r11
+  lsl   r12
+  rol   r13
+  dec   r31
+  rjmp  16b
+17:
+  ldi   r30, 4
+  mov   r14, r30
+  sbiw  r28, K_V - K_U          ; Y = u
+  rjmp  unit_tail
 .size direction_body, .-direction_body
 
 
