@@ -1143,6 +1143,26 @@ sqrt_sub:
 .endm
 .size row3_sub, .-row3_sub
 
+; k->e[i] = q30_to_q15(bx r[i] + hz r[6 + i]) with Y = k + 2 i (advanced by 2), bx
+; r16:r17, hz r18:r19. Clobbers r20-r27.
+.type e_row, @function
+e_row:
+  ldd   r20, Y+K_R
+  ldd   r21, Y+K_R+1
+  ldd   r22, Y+K_R+12
+  ldd   r23, Y+K_R+13
+  clr   r24
+  clr   r25
+  movw  r26, r24
+  MACC  r24, r25, r26, r27, r16, r17, r20, r21
+  MACC  r24, r25, r26, r27, r18, r19, r22, r23
+  rcall q15_of
+  std   Y+K_E, r24
+  std   Y+K_E+1, r25
+  adiw  r28, 2
+  ret
+.size e_row, .-e_row
+
 ; gradient_body (k r24:r25, mag r22): the gradient terms of ahrs_fx_update:
 ;   v = e_g x a / 2, s = radial(e_g, 0, 32767, a)            (cross_into, radial_term)
 ; and with mag, field_terms: h = R m, b_x = sqrt(h_x^2 + h_y^2), e = b_x r0 + h_z r2,
@@ -1212,38 +1232,12 @@ gradient_body:
 2:
   movw  r12, r24                ; bx (kept in r12:r13, hz in r10:r11)
   ; e_i = q30_to_q15(bx r0i + hz r2i)
-  ldi   r16, 0
-  mov   r14, r16                ; i (bytes: 0, 2, 4)
-3:
   movw  r16, r12
   movw  r18, r10
-  ZK    K_R
-  add   r30, r14
-  adc   r31, ZERO
-  ld    r20, Z
-  ldd   r21, Z+1
-  ldd   r22, Z+12
-  ldd   r23, Z+13
-  clr   r2
-  clr   r3
-  movw  r4, r2
-  MACC  r2, r3, r4, r5, r16, r17, r20, r21
-  MACC  r2, r3, r4, r5, r18, r19, r22, r23
-  movw  r24, r2
-  movw  r26, r4
-  rcall q15_of
-  ZK    K_E
-  add   r30, r14
-  adc   r31, ZERO
-  st    Z, r24
-  std   Z+1, r25
-  inc   r14
-  inc   r14
-  ldi   r16, 6
-  cp    r14, r16
-  breq  4f
-  rjmp  3b
-4:
+  rcall e_row
+  rcall e_row
+  rcall e_row
+  sbiw  r28, 6
   ; s += radial(e, bx, hz, m)
   ZK    K_E
   XK    K_M
