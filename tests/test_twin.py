@@ -236,8 +236,9 @@ def edge_vectors():
     """Segments that drive the assembly's rare branches (core/avr/ahrs_fx_avr.S): ideal
     static samples (the gradient vanishes: tiny (s, v) and u = 0), a field along gravity
     (h_x = h_y = 0: sqrt of 0), full-scale gyro over too long a dt (clamped: the full
-    renormalisation), and a fast constant rotation with the largest zeta at +-250 deg/s, the
-    bias estimate swinging by a fifth of its range. (Its +-2^30 clamp, 16384 counts, is out
+    renormalisation), a fast constant rotation with the largest zeta at +-250 deg/s, the
+    bias estimate swinging by a fifth of its range, and the same at 1 kHz and 4 kHz (the
+    shift to Q30 by whole bytes). (Its +-2^30 clamp, 16384 counts, is out
     of reach: the correction, at most 2 beta = 115 deg/s = 15,000 counts at +-250 deg/s, can
     never hold an attitude against that much.)"""
     cfg = twin.TwinSettings(gyro_fs=0)
@@ -246,11 +247,11 @@ def edge_vectors():
     vertical = np.tile([0, 0, 300], (500, 1))
     rail = np.tile([32767, -32767, 32767], (300, 1))
     spin = np.tile([20000, 0, 0], (3000, 1))
-    gg = np.concatenate([g, np.zeros((500, 3), int), rail, spin])
-    aa = np.concatenate([a, np.tile(a[0], (500 + 300 + 3000, 1))])
-    mm = np.concatenate([m, vertical, np.tile(m[0], (300 + 3000, 1))])
+    gg = np.concatenate([g, np.zeros((500, 3), int), rail, spin, spin[:2000]])
+    aa = np.concatenate([a, np.tile(a[0], (500 + 300 + 5000, 1))])
+    mm = np.concatenate([m, vertical, np.tile(m[0], (300 + 5000, 1))])
     dt = np.concatenate([np.full(n + 500, DT_US), np.full(300, 100_000),
-                         np.full(3000, 65_535)])
+                         np.full(3000, 65_535), np.full(1000, 1000), np.full(1000, 250)])
     return gg, aa, mm, np.ones(len(gg), bool), dt
 
 

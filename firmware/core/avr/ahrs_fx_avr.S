@@ -58,6 +58,21 @@
   sbc   \a3, ZERO
 .endm
 
+; a0-a3 >>= 8 (arithmetic)
+.macro SHR8 a0, a1, a2, a3
+  mov   \a0, \a1
+  mov   \a1, \a2
+  mov   \a2, \a3
+  lsl   \a3
+  sbc   \a3, \a3
+.endm
+.macro ASR32 a0, a1, a2, a3
+  asr   \a3
+  ror   \a2
+  ror   \a1
+  ror   \a0
+.endm
+
 .macro PUSH_ALL
   push r2
   push r3
@@ -100,58 +115,6 @@
   pop r2
 .endm
 
-; r2-r5 = (r2-r5 + out_round) >> out_shift, or * 2 when out_shift < 0 (r20 = out_shift,
-; r16-r19 = out_round); then the int32 at Y += r2-r5. Clobbers r26, r27.
-.type out_add, @function
-out_add:
-  tst   r20
-  brmi  5f
-  add   r2, r16
-  adc   r3, r17
-  adc   r4, r18
-  adc   r5, r19
-  mov   r26, r20
-1:
-  cpi   r26, 8
-  brlo  2f
-  mov   r2, r3
-  mov   r3, r4
-  mov   r4, r5
-  lsl   r5
-  sbc   r5, r5
-  subi  r26, 8
-  rjmp  1b
-2:
-  tst   r26
-  breq  6f
-3:
-  asr   r5
-  ror   r4
-  ror   r3
-  ror   r2
-  dec   r26
-  brne  3b
-  rjmp  6f
-5:
-  lsl   r2
-  rol   r3
-  rol   r4
-  rol   r5
-6:
-  ld    r27, Y
-  add   r27, r2
-  st    Y, r27
-  ldd   r27, Y+1
-  adc   r27, r3
-  std   Y+1, r27
-  ldd   r27, Y+2
-  adc   r27, r4
-  std   Y+2, r27
-  ldd   r27, Y+3
-  adc   r27, r5
-  std   Y+3, r27
-  ret
-.size out_add, .-out_add
 
 ; From the int32 q at Y: h = hi16(q + 0x8000) into r16:r17, l = its low word into r18:r19;
 ; n28 (r2-r5) += h h, hl (r6-r9) += h l.
@@ -209,6 +172,29 @@ correct_q:
   \op  \a0, \a1, \a2, \a3, r16, r17, r18, r19
 .endm
 
+; a0-a3 += out_round (r16-r19)
+.macro ADD_ROUND a0, a1, a2, a3
+  add   \a0, r16
+  adc   \a1, r17
+  adc   \a2, r18
+  adc   \a3, r19
+.endm
+; the int32 at Y+off += a0-a3
+.macro ADD_Q a0, a1, a2, a3, off
+  ldd   r0, Y+\off
+  add   r0, \a0
+  std   Y+\off, r0
+  ldd   r0, Y+\off+1
+  adc   r0, \a1
+  std   Y+\off+1, r0
+  ldd   r0, Y+\off+2
+  adc   r0, \a2
+  std   Y+\off+2, r0
+  ldd   r0, Y+\off+3
+  adc   r0, \a3
+  std   Y+\off+3, r0
+.endm
+
 ; integrate_body (s r24:r25, k r22:r23) -> r24
 ; (42) q <- q + q (x) p, shifted to Q30, then the small-step renormalisation of
 ; normalize_q's first pass. Returns 1 (without renormalising) when |q|^2 - 1 is too large
@@ -256,28 +242,62 @@ integrate_body:
   PTERM MACC, r10, r11, r12, r13, 2      ; y' += z p1
   PTERM MSCC, r6, r7, r8, r9, 4          ; x' -= z p2
   PTERM MSCC, r2, r3, r4, r5, 6          ; w' -= z p3
-  ; to Q30 and into the state
+  ; to Q30 and into the state: each (acc + out_round) >> out_shift, or acc * 2 when
+  ; out_shift < 0 (all four shifted together)
   movw  r30, r28
   adiw  r30, 63                 ; (ldd reaches 63 bytes)
   ldd   r20, Z+S_OUT_SHIFT-63
+  tst   r20
+  brpl  1f
+  lsl   r2
+  rol   r3
+  rol   r4
+  rol   r5
+  lsl   r6
+  rol   r7
+  rol   r8
+  rol   r9
+  lsl   r10
+  rol   r11
+  rol   r12
+  rol   r13
+  lsl   r22
+  rol   r23
+  rol   r24
+  rol   r25
+  rjmp  4f
+1:
   ldd   r16, Z+S_OUT_ROUND-63+0
   ldd   r17, Z+S_OUT_ROUND-63+1
   ldd   r18, Z+S_OUT_ROUND-63+2
   ldd   r19, Z+S_OUT_ROUND-63+3
-  rcall out_add                 ; Y = &q[0]
-  adiw  r28, 4
-  movw  r2, r6
-  movw  r4, r8
-  rcall out_add
-  adiw  r28, 4
-  movw  r2, r10
-  movw  r4, r12
-  rcall out_add
-  adiw  r28, 4
-  movw  r2, r22
-  movw  r4, r24
-  rcall out_add
-  sbiw  r28, 12
+  ADD_ROUND r2, r3, r4, r5
+  ADD_ROUND r6, r7, r8, r9
+  ADD_ROUND r10, r11, r12, r13
+  ADD_ROUND r22, r23, r24, r25
+2:
+  cpi   r20, 8
+  brlo  3f
+  SHR8  r2, r3, r4, r5
+  SHR8  r6, r7, r8, r9
+  SHR8  r10, r11, r12, r13
+  SHR8  r22, r23, r24, r25
+  subi  r20, 8
+  rjmp  2b
+3:
+  tst   r20
+  breq  4f
+  ASR32 r2, r3, r4, r5
+  ASR32 r6, r7, r8, r9
+  ASR32 r10, r11, r12, r13
+  ASR32 r22, r23, r24, r25
+  dec   r20
+  rjmp  3b
+4:
+  ADD_Q r2, r3, r4, r5, 0
+  ADD_Q r6, r7, r8, r9, 4
+  ADD_Q r10, r11, r12, r13, 8
+  ADD_Q r22, r23, r24, r25, 12
 
   ; |q|^2 - 1 = sum h^2 + (sum h l) / 2^15 - 1 (Q28): n28 in r2-r5, hl in r6-r9
   clr   r2
@@ -1565,20 +1585,6 @@ increment_body:
   or    r13, r9
 .endm
 
-; a0-a3 >>= 8 (arithmetic)
-.macro SHR8 a0, a1, a2, a3
-  mov   \a0, \a1
-  mov   \a1, \a2
-  mov   \a2, \a3
-  lsl   \a3
-  sbc   \a3, \a3
-.endm
-.macro ASR32 a0, a1, a2, a3
-  asr   \a3
-  ror   \a2
-  ror   \a1
-  ror   \a0
-.endm
 
 ; d0:d1 = ((a >> (r - 1)) + 1) >> 1 saturated at 32767, a (a0-a3) already shifted by r - 1:
 ; normalize_n's rounded word. Clobbers r31.
