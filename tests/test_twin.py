@@ -234,7 +234,8 @@ def test_avr_and_twin_agree_bit_for_bit(emulator, board, settings):
 
 def edge_vectors():
     """Segments that drive the assembly's rare branches (core/avr/ahrs_fx_avr.S): ideal
-    static samples (the gradient vanishes: tiny (s, v) and u = 0), a field along gravity
+    static samples (the gradient vanishes: tiny (s, v) and u = 0), started without a field
+    (the heading aligned when it arrives), a field along gravity
     (h_x = h_y = 0: sqrt of 0), full-scale gyro over too long a dt (clamped: the full
     renormalisation), a fast constant rotation with the largest zeta at +-250 deg/s, the
     bias estimate swinging by a fifth of its range, and the same at 1 kHz and 4 kHz (the
@@ -252,7 +253,9 @@ def edge_vectors():
     mm = np.concatenate([m, vertical, np.tile(m[0], (300 + 5000, 1))])
     dt = np.concatenate([np.full(n + 500, DT_US), np.full(300, 100_000),
                          np.full(3000, 65_535), np.full(1000, 1000), np.full(1000, 250)])
-    return gg, aa, mm, np.ones(len(gg), bool), dt
+    valid = np.ones(len(gg), bool)
+    valid[:50] = False  # started without a field: unaligned, then aligned by initialise()
+    return gg, aa, mm, valid, dt
 
 
 def test_avr_and_twin_agree_on_edge_cases(emulator, board):
@@ -262,6 +265,7 @@ def test_avr_and_twin_agree_on_edge_cases(emulator, board):
     host = twin.run(g, a, m, valid, dt, settings)
     assert np.abs(host.gyro_bias_q16).max() > 2**27  # a fifth of the range
     assert np.any(host.flags & ref.FLAG_DT_CLAMPED)
+    assert host.flags[10] & ref.FLAG_HEADING_UNALIGNED and not host.flags[60] & ref.FLAG_HEADING_UNALIGNED
     for field in ("q_q30", "ypr_deg_q16", "flags", "gyro_bias_q16"):
         got, want = getattr(avr, field), getattr(host, field)
         bad = np.flatnonzero(np.any(np.atleast_2d(got.T).T != np.atleast_2d(want.T).T, axis=-1))

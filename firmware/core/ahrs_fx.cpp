@@ -133,12 +133,14 @@ void normalize_q(int32_t q[4]) {
   }
 }
 
+#if !defined(__AVR__)  // (on AVR: RAIL in fx_avr_fuse)
 bool saturated(const int16_t v[3]) {
   for (uint8_t i = 0; i < 3; ++i) {
     if (v[i] == 32767 || v[i] == -32768) return true;
   }
   return false;
 }
+#endif
 
 // The working set of one update, shared by the stages below (each a small function, so
 // that avr-gcc keeps its few live values in registers instead of spilling a big frame).
@@ -461,20 +463,20 @@ uint8_t ahrs_fx_update(AhrsFx* s, const ImuRaw& raw, uint32_t dt_us) {
     dt = static_cast<uint16_t>(dt_us);
   }
 #if defined(__AVR__)
-  // All of what follows but initialise() in one call of core/avr/ahrs_fx_avr.S: the same
-  // integers. (Its dt cache may be refreshed a sample earlier than below: it is a function
-  // of dt alone.)
+  // All of what follows in one call of core/avr/ahrs_fx_avr.S, the same integers, but for
+  // initialise(), which it leaves to the C++ with the sample's flags and mode. (The dt cache
+  // may be refreshed a sample earlier than below: it is a function of dt alone.)
   if (dt != s->dt_us && !(s->flags & kAhrsInitialising)) dt_changed(s, dt);
-  {
-    Work k;
-    const uint8_t r = fx_avr_fuse(s, &k, &raw, flags);
-    if (r != FUSE_COLD) {
-      if (r & FUSE_SLOW) normalize_q(s->q_q30);
-      s->flags = static_cast<uint8_t>(r & ~FUSE_SLOW);
-      return s->flags;
-    }
+  Work k;
+  const uint8_t r = fx_avr_fuse(s, &k, &raw, flags);
+  if (r == FUSE_COLD) {
+    const uint8_t* sample = reinterpret_cast<const uint8_t*>(&k);
+    return initialise(s, raw, sample[0], (sample[1] & FUSE_ACCEL) != 0, (sample[1] & FUSE_MAG) != 0);
   }
-#endif
+  if (r & FUSE_SLOW) normalize_q(s->q_q30);
+  s->flags = static_cast<uint8_t>(r & ~FUSE_SLOW);
+  return s->flags;
+#else
   const uint8_t keep = static_cast<uint8_t>(s->flags & kAhrsHeadingUnaligned);
   if (saturated(raw.gyro)) flags |= kAhrsGyroSaturated;
   bool accel_ok = true;
@@ -489,7 +491,6 @@ uint8_t ahrs_fx_update(AhrsFx* s, const ImuRaw& raw, uint32_t dt_us) {
   if ((s->flags & kAhrsInitialising) || (keep && accel_ok && mag_ok)) {
     return initialise(s, raw, flags, accel_ok, mag_ok);
   }
-#if !defined(__AVR__)
   Work k;
   for (uint8_t i = 0; i < 4; ++i) k.u[i] = 0;
   if (!accel_ok) flags |= kAhrsAccelRejected;
@@ -520,8 +521,8 @@ uint8_t ahrs_fx_update(AhrsFx* s, const ImuRaw& raw, uint32_t dt_us) {
   if (increment(s, &k, raw.gyro)) flags |= kAhrsDtClamped;  // (49), (12), (43)
   integrate(s, &k);                                          // (42)
   s->flags = static_cast<uint8_t>(flags | keep);
-#endif
   return s->flags;
+#endif
 }
 
 }  // namespace fx

@@ -1905,10 +1905,17 @@ fx_avr_fuse:
   rjmp  .Lcold
   andi  r20, F_UNALIGNED
   breq  7f
-  or    r18, r20                ; (keep)
   cpi   r19, FUSE_ACCEL | FUSE_MAG
-  brne  7f
+  breq  .Lcold
+  or    r18, r20                ; (keep)
+  rjmp  7f
 .Lcold:
+  in    r30, 0x3D               ; the sample's flags and mode to k[0], k[1]
+  in    r31, 0x3E
+  ldd   r26, Z+ARG_K
+  ldd   r27, Z+ARG_K+1
+  st    X+, r18
+  st    X, r19
   ldi   r24, 0xFF
   rjmp  .Lout
 7:

@@ -42,7 +42,8 @@
 #define FUSE_MAG (1 << FUSE_MAG_BIT)
 #define FUSE_ZETA (1 << FUSE_ZETA_BIT)
 #define FUSE_SLOW 0x80   // in fx_avr_fuse's result: normalize_q must finish |q| = 1
-#define FUSE_COLD 0xFF   // fx_avr_fuse's result when initialise() must run
+#define FUSE_COLD 0xFF   // fx_avr_fuse's result when initialise() must run: the first two
+                         // bytes of k then hold the sample's flags and FUSE_ACCEL | FUSE_MAG
 
 // Work (ahrs_fx.cpp)
 #define K_Q 0    // int16_t q[4]
@@ -64,7 +65,7 @@ void fx_avr_rotation(void* k, uint8_t first_row);
 void fx_avr_unit_n(const int16_t* g, uint8_t n, int16_t* out);
 uint8_t fx_avr_unit3(const int16_t in[3], uint8_t negate, int16_t out[3]);
 // ahrs_fx_update past its dt handling, in one call (flags: kAhrsDtClamped or 0): the
-// sample's flags, then FUSE_COLD when initialise() must run (nothing done), else the
+// sample's flags, then FUSE_COLD when initialise() must run (nothing else done), else the
 // stages: the Q15 q; with the accelerometer accepted unit3(accel), rotation_rows, with a
 // field unit3(mag), the gradient terms (cross_into, radial_term, field_terms) and u
 // (normalize_n, unit_from_normalized); the bias update with zeta on, increment and
