@@ -179,8 +179,12 @@ void App::handle_sample(uint32_t t_us) {
     on_bus_error(r, hal::micros());
     return;
   }
+  // Above 100 Hz the field is read every mag_every_-th sample; the register check below
+  // keeps off those samples, so that the longest sample carries one of the two, not both.
+  bool ak_read = false;
   if (mag_ok_ && ++mag_count_ >= mag_every_) {
     mag_count_ = 0;
+    ak_read = mag_every_ > 1;
     r = ak_.read(&mag_);
     if (r == BusResult::kOk) {
       mag_flags_ = 0;
@@ -207,7 +211,7 @@ void App::handle_sample(uint32_t t_us) {
     set_fault(Fault::kNone, hal::micros());  // samples flow again
   }
   // ArduPilot-style checked registers: one configuration register a tenth of a second.
-  if (++check_count_ >= check_every_) {
+  if (++check_count_ >= check_every_ && !ak_read) {
     check_count_ = 0;
     if (mpu_.check_next() == SensorError::kVerify) on_drdy_timeout(hal::micros());
   }

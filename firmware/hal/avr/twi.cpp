@@ -25,6 +25,17 @@ Transfer g_xfer;
 
 constexpr uint8_t kRun = _BV(TWINT) | _BV(TWEN) | _BV(TWIE);
 
+// Timer1 itself (2 ticks a microsecond, clock.cpp) for the transfer timeouts: one 16-bit
+// read, where micros() would hold interrupts off longer and delay the ISR below on every
+// byte. (Atomic: the data-ready ISR reads TCNT1 too, through the shared TEMP register.)
+inline uint16_t ticks() {
+  const uint8_t sreg = SREG;
+  cli();
+  const uint16_t t = TCNT1;
+  SREG = sreg;
+  return t;
+}
+
 inline void finish(fx::BusResult r, bool stop) {
   g_xfer.result = r;
   g_xfer.done = true;
@@ -95,14 +106,16 @@ void Twi::init(uint32_t scl_hz) {
   // SCL = F_CPU / (16 + 2 TWBR 4^TWPS) (ATmega328P 22.5.2): 400 kHz -> TWBR = 12.
   TWBR = static_cast<uint8_t>((F_CPU / scl_hz - 16) / 2);
   TWCR = _BV(TWEN);
+  // Two byte times (9 bits) in timer ticks: 90 at 400 kHz.
+  byte_ticks_x2_ = static_cast<uint16_t>(2UL * 2UL * 9UL * 1000000UL / scl_hz);
 }
 
 BusResult Twi::transfer(uint8_t addr7, const uint8_t* tx, uint8_t ntx, uint8_t* rx,
                         uint8_t nrx) {
   // A STOP from the previous transfer may still be on the wire.
-  uint32_t t0 = micros();
+  uint16_t t0 = ticks();
   while (TWCR & _BV(TWSTO)) {
-    if (micros() - t0 > 200) {
+    if (static_cast<uint16_t>(ticks() - t0) > 400) {  // 200 us
       recover();
       break;
     }
@@ -115,13 +128,15 @@ BusResult Twi::transfer(uint8_t addr7, const uint8_t* tx, uint8_t ntx, uint8_t* 
   g_xfer.index = 0;
   g_xfer.result = BusResult::kError;
   g_xfer.done = false;
-  // Budget: the bytes at the bus rate, twice over, plus 500 us for START/STOP and latency.
-  const uint32_t bits = 9UL * (ntx + nrx + 2);
-  const uint32_t budget_us = 500 + 2 * (bits * 1000000UL / scl_hz_);
-  t0 = micros();
+  // Budget: the bytes at the bus rate, twice over, plus 500 us for START/STOP and latency,
+  // in ticks; at most 30 ms (the timer wraps at 32.8 ms), which only a transfer of more
+  // than 160 bytes at 100 kHz would reach (it takes 23 ms at most even then).
+  uint32_t span = 1000u + static_cast<uint32_t>(ntx + nrx + 2u) * byte_ticks_x2_;
+  const uint16_t budget = span > 60000u ? 60000u : static_cast<uint16_t>(span);
+  t0 = ticks();
   TWCR = kRun | _BV(TWSTA);
   while (!g_xfer.done) {
-    if (micros() - t0 > budget_us) {
+    if (static_cast<uint16_t>(ticks() - t0) > budget) {
       ++errors_;
       recover();
       return BusResult::kTimeout;

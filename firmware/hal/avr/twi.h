@@ -28,6 +28,7 @@ class Twi final : public Bus {
   void recover();
 
   uint32_t scl_hz_ = 400000;
+  uint16_t byte_ticks_x2_ = 90;  // two 9-bit byte times in Timer1 ticks (init)
   uint16_t errors_ = 0;
   uint16_t recoveries_ = 0;
 };
