@@ -73,6 +73,57 @@
   ror   \a0
 .endm
 
+; the four int32 a, b, c, d >>= n (arithmetic), n a register in r16-r31 (consumed):
+; whole bytes first, then bits
+.macro SHR_FOUR n, a0, a1, a2, a3, b0, b1, b2, b3, c0, c1, c2, c3, d0, d1, d2, d3
+81:
+  cpi   \n, 8
+  brlo  82f
+  SHR8  \a0, \a1, \a2, \a3
+  SHR8  \b0, \b1, \b2, \b3
+  SHR8  \c0, \c1, \c2, \c3
+  SHR8  \d0, \d1, \d2, \d3
+  subi  \n, 8
+  rjmp  81b
+82:
+  tst   \n
+  breq  83f
+  ASR32 \a0, \a1, \a2, \a3
+  ASR32 \b0, \b1, \b2, \b3
+  ASR32 \c0, \c1, \c2, \c3
+  ASR32 \d0, \d1, \d2, \d3
+  dec   \n
+  rjmp  82b
+83:
+.endm
+
+; acc = the OR of the six bytes at Z+off (Z flag: an int16[3] that is all zero)
+.macro ANY3W acc, tmp, off
+  ldd   \acc, Z+\off
+  ldd   \tmp, Z+\off+1
+  or    \acc, \tmp
+  ldd   \tmp, Z+\off+2
+  or    \acc, \tmp
+  ldd   \tmp, Z+\off+3
+  or    \acc, \tmp
+  ldd   \tmp, Z+\off+4
+  or    \acc, \tmp
+  ldd   \tmp, Z+\off+5
+  or    \acc, \tmp
+.endm
+
+; four int16 (lo, hi pairs) <<= 1
+.macro SHL_WORDS a0, a1, b0, b1, c0, c1, d0, d1
+  lsl   \a0
+  rol   \a1
+  lsl   \b0
+  rol   \b1
+  lsl   \c0
+  rol   \c1
+  lsl   \d0
+  rol   \d1
+.endm
+
 .macro PUSH_ALL
   push r2
   push r3
@@ -275,24 +326,7 @@ integrate_body:
   ADD_ROUND r6, r7, r8, r9
   ADD_ROUND r10, r11, r12, r13
   ADD_ROUND r22, r23, r24, r25
-2:
-  cpi   r20, 8
-  brlo  3f
-  SHR8  r2, r3, r4, r5
-  SHR8  r6, r7, r8, r9
-  SHR8  r10, r11, r12, r13
-  SHR8  r22, r23, r24, r25
-  subi  r20, 8
-  rjmp  2b
-3:
-  tst   r20
-  breq  4f
-  ASR32 r2, r3, r4, r5
-  ASR32 r6, r7, r8, r9
-  ASR32 r10, r11, r12, r13
-  ASR32 r22, r23, r24, r25
-  dec   r20
-  rjmp  3b
+  SHR_FOUR r20, r2, r3, r4, r5, r6, r7, r8, r9, r10, r11, r12, r13, r22, r23, r24, r25
 4:
   ADD_Q r2, r3, r4, r5, 0
   ADD_Q r6, r7, r8, r9, 4
@@ -913,14 +947,7 @@ unit3_body:
 6:
   sbrc  r25, 6
   rjmp  7f                      ; mx >= 2^14
-  lsl   r6
-  rol   r7
-  lsl   r8
-  rol   r9
-  lsl   r10
-  rol   r11
-  lsl   r24
-  rol   r25
+  SHL_WORDS r6, r7, r8, r9, r10, r11, r24, r25
   rjmp  6b
 7:
   ldi   r24, 3
@@ -1513,17 +1540,7 @@ increment_body:
   brne  2f
   rjmp  1f
 2:
-  ldd   r24, Z+K_U+2
-  ldd   r25, Z+K_U+3
-  or    r24, r25
-  ldd   r25, Z+K_U+4
-  or    r24, r25
-  ldd   r25, Z+K_U+5
-  or    r24, r25
-  ldd   r25, Z+K_U+6
-  or    r24, r25
-  ldd   r25, Z+K_U+7
-  or    r24, r25
+  ANY3W r24, r25, K_U+2         ; u_v != 0
   brne  3f
   rjmp  1f
 3:
@@ -1719,25 +1736,7 @@ direction_body:
 18:
   mov   r30, r14                ; r > 0 (l = 0): shift all four by r - 1, then round
   dec   r30
-11:
-  cpi   r30, 8
-  brlo  12f
-  SHR8  r16, r17, r18, r19
-  SHR8  r20, r21, r22, r23
-  SHR8  r24, r25, r26, r27
-  SHR8  r2, r3, r4, r5
-  subi  r30, 8
-  rjmp  11b
-12:
-  tst   r30
-  breq  13f
-  ASR32 r16, r17, r18, r19
-  ASR32 r20, r21, r22, r23
-  ASR32 r24, r25, r26, r27
-  ASR32 r2, r3, r4, r5
-  dec   r30
-  rjmp  12b
-13:
+  SHR_FOUR r30, r16, r17, r18, r19, r20, r21, r22, r23, r24, r25, r26, r27, r2, r3, r4, r5
   ROUND_SAT r16, r17, r18, r19, r6, r7
   ROUND_SAT r20, r21, r22, r23, r8, r9
   ROUND_SAT r24, r25, r26, r27, r10, r11
@@ -1751,14 +1750,7 @@ direction_body:
 16:
   tst   r31
   breq  17f
-  lsl   r6
-  rol   r7
-  lsl   r8
-  rol   r9
-  lsl   r10
-  rol   r11
-  lsl   r12
-  rol   r13
+  SHL_WORDS r6, r7, r8, r9, r10, r11, r12, r13
   dec   r31
   rjmp  16b
 17:
@@ -1801,6 +1793,18 @@ direction_body:
   brsh  1f
   set
 1:
+.endm
+
+; compare f2 (r2-r5) with the uint32 at Y+off (r20 scratch)
+.macro CP_F2 off
+  ldd   r20, Y+\off
+  cp    r2, r20
+  ldd   r20, Y+\off+1
+  cpc   r3, r20
+  ldd   r20, Y+\off+2
+  cpc   r4, r20
+  ldd   r20, Y+\off+3
+  cpc   r5, r20
 .endm
 
 ; uint8_t fx_avr_fuse(AhrsFx* s, Work* k, const ImuRaw* raw, uint8_t flags): one whole
@@ -1857,24 +1861,11 @@ fx_avr_fuse:
   ldd   r16, Z+RAW_ACCEL+4
   ldd   r17, Z+RAW_ACCEL+5
   MACC  r2, r3, r4, r5, r16, r17, r16, r17
-  ldd   r20, Y+S_ACCEL_LO
-  cp    r2, r20
-  ldd   r20, Y+S_ACCEL_LO+1
-  cpc   r3, r20
-  ldd   r20, Y+S_ACCEL_LO+2
-  cpc   r4, r20
-  ldd   r20, Y+S_ACCEL_LO+3
-  cpc   r5, r20
+  CP_F2 S_ACCEL_LO
   brlo  3f                      ; f2 < lo
-  ldd   r20, Y+S_ACCEL_HI
-  cp    r20, r2
-  ldd   r20, Y+S_ACCEL_HI+1
-  cpc   r20, r3
-  ldd   r20, Y+S_ACCEL_HI+2
-  cpc   r20, r4
-  ldd   r20, Y+S_ACCEL_HI+3
-  cpc   r20, r5
-  brsh  4f                      ; f2 <= hi
+  CP_F2 S_ACCEL_HI
+  breq  4f
+  brlo  4f                      ; f2 <= hi
 3:
   clr   r19
 4:
@@ -1882,17 +1873,7 @@ fx_avr_fuse:
   ldd   r20, Z+RAW_MAG_VALID
   tst   r20
   breq  5f
-  ldd   r20, Z+RAW_MAG
-  ldd   r21, Z+RAW_MAG+1
-  or    r20, r21
-  ldd   r21, Z+RAW_MAG+2
-  or    r20, r21
-  ldd   r21, Z+RAW_MAG+3
-  or    r20, r21
-  ldd   r21, Z+RAW_MAG+4
-  or    r20, r21
-  ldd   r21, Z+RAW_MAG+5
-  or    r20, r21
+  ANY3W r20, r21, RAW_MAG
   breq  5f
   ori   r19, FUSE_MAG
   rjmp  6f
