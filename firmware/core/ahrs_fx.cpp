@@ -17,11 +17,12 @@
 // to the next sample (sigma-delta), so the integrated angle never strays from the exact one
 // by more than half a unit.
 // This C++ is the definition of every integer the filter computes, and what the host twin
-// runs. On AVR the per-sample stages (the Q15 copy of q, R(q), the unit vectors, the
-// gradient terms, the direction u, the bias and increment, the integration) run as
-// assembly, core/avr/ahrs_fx_avr.S, which computes the same integers (tests/test_twin.py:
-// bit for bit on 10,000 samples with extreme inputs); the C++ beside each call is what it
-// replaces. The cold paths (initial orientation, dt changes) stay C++ on both.
+// runs. On AVR the per-sample stages (the sample's flags, the Q15 copy of q, R(q), the unit
+// vectors, the gradient terms, the direction u, the bias and increment, the integration)
+// run as assembly, core/avr/ahrs_fx_avr.S, which computes the same integers
+// (tests/test_twin.py: bit for bit on 10,000 samples with extreme inputs, and on edge
+// cases); the C++ beside each call is what it replaces. The cold paths (initial
+// orientation, dt changes, the full renormalisation) stay C++ on both.
 #include "core/ahrs_fx.h"
 
 #include "core/fx_math.h"
