@@ -1373,7 +1373,12 @@ mulhi_round_sub:
   adc   r24, r0
   ldd   r0, Y+S_BIAS+4*\i+3
   adc   r25, r0
+  cpi   r25, 0x40                                   ; within +-2^30 (always but in
+  brlo  71f                                         ; absurd states): no call
+  cpi   r25, 0xC0
+  brsh  71f
   rcall clamp30
+71:
   std   Y+S_BIAS+4*\i, r22
   std   Y+S_BIAS+4*\i+1, r23
   std   Y+S_BIAS+4*\i+2, r24
@@ -1447,7 +1452,13 @@ clamp30:
   sbc   r19, ZERO
   sbrc  r0, 7
   inc   r19                                         ; - hi16(bias), sign-extended
-  rcall sat16_sub                                   ; rate = sat16(r16, r17, r19)
+  mov   r0, r17                                     ; rate = sat16(r16, r17, r19):
+  lsl   r0                                          ; the call only when r19 is not
+  sbc   r0, r0                                      ; the sign extension of r17
+  cp    r0, r19
+  breq  72f
+  rcall sat16_sub
+72:
   movw  r18, r8
   MULSU16 r20, r21, r22, r23, r16, r17, r18, r19    ; rate kdt   (12)
   add   r2, r20
