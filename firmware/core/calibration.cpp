@@ -1,6 +1,6 @@
 #include "calibration.h"
 
-#include "fx_math.h"  // mul_ss, hi16, sat16
+#include "fx_math.h"  // dot3, hi16, sat16
 
 namespace fx {
 
@@ -28,8 +28,7 @@ const int32_t kAccelLsbPerG[4] = {16384, 8192, 4096, 2048};
 // row of M has sum |m| < 4.0 (calibration_valid), so the int32 sum cannot overflow.
 void mul_q14(const Matrix3Q14& a, const int16_t v[3], int16_t out[3]) {
   for (uint8_t r = 0; r < 3; ++r) {
-    int32_t acc = 1L << 13;  // rounding
-    for (uint8_t c = 0; c < 3; ++c) acc += mul_ss(a.m[3 * r + c], v[c]);  // exact 16 x 16
+    const int32_t acc = (1L << 13) + dot3(a.m + 3 * r, v);  // exact 16 x 16, rounding
     // acc >> 14 as the high word times 4 plus two bits: no 14-step shift loop on the AVR
     out[r] = sat16(static_cast<int32_t>(hi16(acc)) * 4 + (static_cast<uint16_t>(acc) >> 14));
   }
@@ -86,11 +85,8 @@ void calibration_apply(const Calibration& c, const CalibrationCounts& k, int16_t
   for (uint8_t r = 0; r < 3; ++r) {
     int32_t g = static_cast<int32_t>(gyro[r]) - k.gyro_bias[r];
     if (k.has_gsens) {
-      int32_t corr = 1L << 15;  // |gsens_q16| < 4,200, so three products fit an int32
-      for (uint8_t col = 0; col < 3; ++col) {
-        corr += mul_ss(k.gsens_q16[3 * r + col], accel[col]);
-      }
-      g -= hi16(corr);
+      // |gsens_q16| < 4,200, so three products fit an int32
+      g -= hi16((1L << 15) + dot3(k.gsens_q16 + 3 * r, accel));
     }
     gyro[r] = sat16(g);
   }
