@@ -44,6 +44,16 @@ def test_rsqrt_relative_error_below_1e_4():
     assert y0[0] == 0 and k0[0] == 0
 
 
+def test_rsqrt_every_q16_input_within_4_2e_5():
+    # n = x16 2^16 needs no normalising shift (k = 0) and rounds to x16 itself: this is
+    # rsqrt_core_q15 on every input its node table serves (docs/filter.md: 4.1e-5 worst).
+    x16 = np.arange(0x4000, 0x10000, dtype=np.uint64)
+    y, k = twin.rsqrt_q15((x16 << 16).astype(np.uint32))
+    assert np.all(k == 0)
+    err = np.abs(y.astype(float) / 32768.0 * np.sqrt(x16 / 65536.0) - 1.0)
+    assert err.max() < 4.2e-5 and err.mean() < 1.5e-5
+
+
 def test_integer_sqrt():
     rng = np.random.default_rng(1)
     x = np.concatenate([rng.integers(0, 2**32, 200_000, dtype=np.uint64), [0, 1, 2**32 - 1]])
