@@ -124,6 +124,24 @@
   rol   \d1
 .endm
 
+; acc = x y (signed 16 x 16), a0 even.
+.macro MULSS a0, a1, a2, a3, xl, xh, yl, yh
+  muls  \xh, \yh
+  movw  \a2, r0
+  mul   \xl, \yl
+  movw  \a0, r0
+  mulsu \xh, \yl
+  sbc   \a3, ZERO
+  add   \a1, r0
+  adc   \a2, r1
+  adc   \a3, ZERO
+  mulsu \yh, \xl
+  sbc   \a3, ZERO
+  add   \a1, r0
+  adc   \a2, r1
+  adc   \a3, ZERO
+.endm
+
 .macro PUSH_ALL
   push r2
   push r3
@@ -189,10 +207,7 @@ split_acc:
 ; The int32 at Y += (h c + 0x80) >> 8, h in r16:r17, c in r18:r19. Clobbers r2-r5, r26, r27.
 .type correct_q, @function
 correct_q:
-  clr   r2
-  clr   r3
-  movw  r4, r2
-  MACC  r2, r3, r4, r5, r16, r17, r18, r19
+  MULSS r2, r3, r4, r5, r16, r17, r18, r19
   ldi   r26, 0x80
   add   r2, r26
   adc   r3, ZERO
@@ -255,23 +270,14 @@ integrate_body:
   movw  r28, r24                ; Y = s
   movw  r30, r22                ; Z = k
   clr   ZERO
-  clr   r2
-  clr   r3
-  movw  r4, r2
-  movw  r6, r2
-  movw  r8, r2
-  movw  r10, r2
-  movw  r12, r2
-  movw  r22, r2
-  movw  r24, r2
   ; acc0 r2-r5 (w'), acc1 r6-r9 (x'), acc2 r10-r13 (y'), acc3 r22-r25 (z')
   ; w
   ldd   r16, Z+K_Q+0
   ldd   r17, Z+K_Q+1
-  PTERM MACC, r2, r3, r4, r5, 0          ; w' += w p0
-  PTERM MACC, r6, r7, r8, r9, 2          ; x' += w p1
-  PTERM MACC, r10, r11, r12, r13, 4      ; y' += w p2
-  PTERM MACC, r22, r23, r24, r25, 6      ; z' += w p3
+  PTERM MULSS, r2, r3, r4, r5, 0         ; w' = w p0
+  PTERM MULSS, r6, r7, r8, r9, 2         ; x' = w p1
+  PTERM MULSS, r10, r11, r12, r13, 4     ; y' = w p2
+  PTERM MULSS, r22, r23, r24, r25, 6     ; z' = w p3
   ; x
   ldd   r16, Z+K_Q+2
   ldd   r17, Z+K_Q+3
@@ -472,23 +478,6 @@ integrate_body:
 .size integrate_body, .-integrate_body
 
 
-; acc = x y (signed 16 x 16), a0 even.
-.macro MULSS a0, a1, a2, a3, xl, xh, yl, yh
-  muls  \xh, \yh
-  movw  \a2, r0
-  mul   \xl, \yl
-  movw  \a0, r0
-  mulsu \xh, \yl
-  sbc   \a3, ZERO
-  add   \a1, r0
-  adc   \a2, r1
-  adc   \a3, ZERO
-  mulsu \yh, \xl
-  sbc   \a3, ZERO
-  add   \a1, r0
-  adc   \a2, r1
-  adc   \a3, ZERO
-.endm
 
 ; r24:r25 = q30_to_q15(r24-r27) (fx_math.cpp): round(v / 2^15), saturated. 2x doubles
 ; v first (twice(): the caller's v fits). Clobbers r26, r27.
@@ -787,11 +776,8 @@ unit_round:
 ; of the unit vector to Y+ (advanced). Clobbers r0-r5, r16-r27, r30, r31, T; ZERO = 0.
 .type unit_tail, @function
 unit_tail:
-  clr   r2
-  clr   r3
-  movw  r4, r2
   movw  r16, r6
-  MACC  r2, r3, r4, r5, r16, r17, r16, r17
+  MULSS r2, r3, r4, r5, r16, r17, r16, r17
   movw  r16, r8
   MACC  r2, r3, r4, r5, r16, r17, r16, r17
   mov   r24, r14
@@ -1009,13 +995,11 @@ cross_sub:
   clr   r2
   clr   r3
   movw  r4, r2
-  movw  r6, r2
-  movw  r8, r2
   movw  r10, r2
   movw  r12, r2
   ld    r22, X+
   ld    r23, X+
-  MACC  r6, r7, r8, r9, r20, r21, r22, r23          ; + c2 m0
+  MULSS r6, r7, r8, r9, r20, r21, r22, r23          ; c2 m0
   MSCC  r10, r11, r12, r13, r18, r19, r22, r23      ; - c1 m0
   ld    r22, X+
   ld    r23, X+
@@ -1033,9 +1017,6 @@ cross_sub:
 ; ref2 r24:r25. Clobbers r16-r21, Z, X.
 .type radial_sub, @function
 radial_sub:
-  clr   r2
-  clr   r3
-  movw  r4, r2
   ld    r16, Z+
   ld    r17, Z+
   movw  r18, r16
@@ -1043,7 +1024,7 @@ radial_sub:
   ld    r21, X+
   DIFFQ14 r16, r17, r22, r23
   DIFFQ14 r18, r19, r20, r21
-  MACC  r2, r3, r4, r5, r16, r17, r18, r19
+  MULSS r2, r3, r4, r5, r16, r17, r18, r19
   ld    r16, Z+
   ld    r17, Z+
   movw  r18, r16
@@ -1071,12 +1052,9 @@ radial_sub:
 ; r2-r5 = row . m, Z = row (advanced by 6), m in r16-r21
 .type row3_sub, @function
 row3_sub:
-  clr   r2
-  clr   r3
-  movw  r4, r2
   ld    r22, Z+
   ld    r23, Z+
-  MACC  r2, r3, r4, r5, r16, r17, r22, r23
+  MULSS r2, r3, r4, r5, r16, r17, r22, r23
   ld    r22, Z+
   ld    r23, Z+
   MACC  r2, r3, r4, r5, r18, r19, r22, r23
@@ -1198,10 +1176,7 @@ e_row:
   ldd   r21, Y+K_R+1
   ldd   r22, Y+K_R+12
   ldd   r23, Y+K_R+13
-  clr   r24
-  clr   r25
-  movw  r26, r24
-  MACC  r24, r25, r26, r27, r16, r17, r20, r21
+  MULSS r24, r25, r26, r27, r16, r17, r20, r21
   MACC  r24, r25, r26, r27, r18, r19, r22, r23
   rcall q15_of
   std   Y+K_E, r24
@@ -1260,12 +1235,9 @@ gradient_body:
   movw  r8, r24                 ; hy
   rcall row3_sub
   movw  r10, r24                ; hz
-  clr   r2
-  clr   r3
-  movw  r4, r2
   movw  r16, r6
   movw  r18, r8
-  MACC  r2, r3, r4, r5, r16, r17, r16, r17
+  MULSS r2, r3, r4, r5, r16, r17, r16, r17
   MACC  r2, r3, r4, r5, r18, r19, r18, r19
   push  r10
   push  r11
