@@ -715,17 +715,10 @@ rsqrt16:
   ret
 .size rsqrt16, .-rsqrt16
 
-; r4:r5 = the output word of unit_from_normalized for p = g y (r2-r5) and k = T:
-; k = 0: hi16(p + 0x8000); k = 1: sat16((p + 0x4000) >> 15). Clobbers r18.
+; r4:r5 = the output word of unit_from_normalized for p = g y (r2-r5) and k = 1:
+; sat16((p + 0x4000) >> 15) (k = 0, hi16(p + 0x8000), is in UNIT_OUT). Clobbers r18.
 .type unit_round, @function
 unit_round:
-  brts  1f
-  ldi   r18, 0x80
-  add   r3, r18
-  adc   r4, ZERO
-  adc   r5, ZERO
-  ret
-1:
   ldi   r18, 0x40
   add   r3, r18
   adc   r4, ZERO
@@ -766,7 +759,15 @@ unit_round:
   add   r3, r0
   adc   r4, r1
   adc   r5, ZERO                ; p = g y
-  rcall unit_round
+  brts  73f
+  ldi   r18, 0x80               ; k = 0: hi16(p + 0x8000), here
+  add   r3, r18
+  adc   r4, ZERO
+  adc   r5, ZERO
+  rjmp  74f
+73:
+  rcall unit_round              ; k = 1
+74:
   st    Y+, r4
   st    Y+, r5
 .endm
