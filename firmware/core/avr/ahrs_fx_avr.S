@@ -13,17 +13,9 @@
 
 #define ZERO r15                ; a register kept at 0 (r1 takes the products)
 
-; acc += x y, x = xh:xl and y = yh:yl signed 16 bit (x and y in r16-r23), acc 32 bit.
-; mulsu leaves the sign of its 16-bit product in C: "sbc top, ZERO" extends it first.
-.macro MACC a0, a1, a2, a3, xl, xh, yl, yh
-  muls  \xh, \yh
-  add   \a2, r0
-  adc   \a3, r1
-  mul   \xl, \yl
-  add   \a0, r0
-  adc   \a1, r1
-  adc   \a2, ZERO
-  adc   \a3, ZERO
+; acc (bytes 1-3) += the cross terms xh yl + yh xl of a signed 16 x 16 product (bytes 1, 2
+; at a1, a2). mulsu leaves the sign of its 16-bit product in C: "sbc top, ZERO" extends it.
+.macro CROSS_ADD a1, a2, a3, xl, xh, yl, yh
   mulsu \xh, \yl
   sbc   \a3, ZERO
   add   \a1, r0
@@ -34,6 +26,20 @@
   add   \a1, r0
   adc   \a2, r1
   adc   \a3, ZERO
+.endm
+
+; acc += x y, x = xh:xl and y = yh:yl signed 16 bit (x and y in r16-r23), acc 32 bit.
+; (The cross terms: CROSS_ADD.)
+.macro MACC a0, a1, a2, a3, xl, xh, yl, yh
+  muls  \xh, \yh
+  add   \a2, r0
+  adc   \a3, r1
+  mul   \xl, \yl
+  add   \a0, r0
+  adc   \a1, r1
+  adc   \a2, ZERO
+  adc   \a3, ZERO
+  CROSS_ADD \a1, \a2, \a3, \xl, \xh, \yl, \yh
 .endm
 
 ; acc -= x y
@@ -130,16 +136,7 @@
   movw  \a2, r0
   mul   \xl, \yl
   movw  \a0, r0
-  mulsu \xh, \yl
-  sbc   \a3, ZERO
-  add   \a1, r0
-  adc   \a2, r1
-  adc   \a3, ZERO
-  mulsu \yh, \xl
-  sbc   \a3, ZERO
-  add   \a1, r0
-  adc   \a2, r1
-  adc   \a3, ZERO
+  CROSS_ADD \a1, \a2, \a3, \xl, \xh, \yl, \yh
 .endm
 
 .macro PUSH_ALL
