@@ -1183,6 +1183,23 @@ e_row:
   ret
 .size e_row, .-e_row
 
+; v (k->v) = c x m / 2, or += it (op HALF_ST or HALF_ADD): c and m the Q15 vectors at
+; Y+c_off and Y+m_off (Y = k)
+.macro CROSS_V c_off, m_off, op
+  ldd   r16, Y+\c_off
+  ldd   r17, Y+\c_off+1
+  ldd   r18, Y+\c_off+2
+  ldd   r19, Y+\c_off+3
+  ldd   r20, Y+\c_off+4
+  ldd   r21, Y+\c_off+5
+  XK    \m_off
+  rcall cross_sub
+  ZK    K_V
+  \op  r2, r3, r4, r5, 0
+  \op  r6, r7, r8, r9, 4
+  \op  r10, r11, r12, r13, 8
+.endm
+
 ; gradient_body (k r24:r25, mag r22): the gradient terms of ahrs_fx_update:
 ;   v = e_g x a / 2, s = radial(e_g, 0, 32767, a)            (cross_into, radial_term)
 ; and with mag, field_terms: h = R m, b_x = sqrt(h_x^2 + h_y^2), e = b_x r0 + h_z r2,
@@ -1192,18 +1209,7 @@ gradient_body:
   clr   ZERO
   movw  r28, r24                ; Y = k
   mov   r14, r22
-  ldd   r16, Y+K_R+12           ; e_g = row 2
-  ldd   r17, Y+K_R+13
-  ldd   r18, Y+K_R+14
-  ldd   r19, Y+K_R+15
-  ldd   r20, Y+K_R+16
-  ldd   r21, Y+K_R+17
-  XK    K_A
-  rcall cross_sub
-  ZK    K_V
-  HALF_ST r2, r3, r4, r5, 0
-  HALF_ST r6, r7, r8, r9, 4
-  HALF_ST r10, r11, r12, r13, 8
+  CROSS_V K_R+12, K_A, HALF_ST   ; v = e_g x a / 2 (e_g = row 2)
   ZK    K_R+12
   XK    K_A
   ldi   r22, 0
@@ -1274,19 +1280,7 @@ gradient_body:
   ldd   r0, Z+3
   adc   r5, r0
   std   Z+3, r5
-  ; v += e x m / 2
-  ldd   r16, Y+K_E+0
-  ldd   r17, Y+K_E+1
-  ldd   r18, Y+K_E+2
-  ldd   r19, Y+K_E+3
-  ldd   r20, Y+K_E+4
-  ldd   r21, Y+K_E+5
-  XK    K_M
-  rcall cross_sub
-  ZK    K_V
-  HALF_ADD r2, r3, r4, r5, 0
-  HALF_ADD r6, r7, r8, r9, 4
-  HALF_ADD r10, r11, r12, r13, 8
+  CROSS_V K_E, K_M, HALF_ADD     ; v += e x m / 2
 9:
   ret
 .size gradient_body, .-gradient_body
@@ -1356,13 +1350,10 @@ mulhi_round_sub:
 .endm
 .size mulhi_round_sub, .-mulhi_round_sub
 
-; r22-r25 clamped to [-2^30, 2^30]
+; r22-r25 clamped to +-2^30, called when its top byte is in [0x40, 0xC0) (at or above
+; 2^30, or below -2^30; the caller tests it)
 .type clamp30, @function
 clamp30:
-  cpi   r25, 0x40
-  brlo  2f
-  cpi   r25, 0xC0
-  brsh  2f
   ldi   r22, 0
   ldi   r23, 0
   ldi   r24, 0
@@ -1372,7 +1363,6 @@ clamp30:
   ret
 1:
   ldi   r25, 0xC0               ; below -2^30
-2:
   ret
 
 ; One component of the body increment p (increment, ahrs_fx.cpp). Y = s, Z = k, X = gyro
@@ -1444,21 +1434,15 @@ clamp30:
 .endm
 .size clamp30, .-clamp30
 
-; r16:r17 = sat16 of the 24-bit r16:r17:r19
+; r16:r17 = sat16 of the 24-bit r16:r17:r19 when it does not fit (the caller tests that)
 .type sat16_sub, @function
 sat16_sub:
-  mov   r0, r17
-  lsl   r0
-  sbc   r0, r0
-  cp    r0, r19
-  breq  1f
   ldi   r16, 0xFF
   ldi   r17, 0x7F
   sbrs  r19, 7
-  rjmp  1f
+  ret
   ldi   r16, 0x00
   ldi   r17, 0x80
-1:
   ret
 .size sat16_sub, .-sat16_sub
 
