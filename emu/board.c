@@ -74,6 +74,9 @@ static avr_cycle_count_t fault_tick(avr_t *avr, avr_cycle_count_t when, void *pa
 		ak8963_reset(&b->ak, 0);
 		fault_took_effect(f, due_s);
 		fault_cleared(f, due_s);
+	} else if (f->kind == FAULT_AK_LOST) {
+		b->ak.absent = 1;
+		fault_took_effect(f, due_s);
 	} else if (f->kind == FAULT_STUCK && !b->bus.stuck && !b->bus.stuck_armed) {
 		b->stuck_fault = ctx->index;
 		i2c_bus_arm_stuck(&b->bus);
@@ -104,6 +107,7 @@ static void setup_faults(board_t *b)
 			break;
 		case FAULT_STUCK:
 		case FAULT_RESET:
+		case FAULT_AK_LOST:
 			emu_timer_at(&b->fault_timer[i], emu_s_to_cycles(b->avr, f->at_s));
 			break;
 		}

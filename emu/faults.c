@@ -30,6 +30,10 @@ int faults_add(faults_t *faults, const char *spec, char *err, size_t errlen)
 		f->kind = FAULT_MPU_ABSENT;
 	} else if (!strcmp(spec, "ak-absent")) {
 		f->kind = FAULT_AK_ABSENT;
+	} else if (!strncmp(spec, "ak-lost@", 8)) {
+		if (!parse_time(spec + 8, &f->at_s))
+			goto bad;
+		f->kind = FAULT_AK_LOST;
 	} else if (!strncmp(spec, "whoami=", 7)) {
 		v = strtoul(spec + 7, &end, 0);
 		if (end == spec + 7 || *end || v > 0xFF)
@@ -50,8 +54,8 @@ int faults_add(faults_t *faults, const char *spec, char *err, size_t errlen)
 	faults->n++;
 	return 0;
 bad:
-	snprintf(err, errlen, "bad --fault '%s' (mpu-absent, ak-absent, whoami=0xNN, "
-		"stuck@T, reset@T)", spec);
+	snprintf(err, errlen, "bad --fault '%s' (mpu-absent, ak-absent, ak-lost@T, "
+		"whoami=0xNN, stuck@T, reset@T)", spec);
 	return -1;
 }
 

@@ -3,6 +3,8 @@
  *
  *   mpu-absent    the MPU-9250 NACKs its address (0x68/0x69), from the start
  *   ak-absent     the AK8963 NACKs 0x0C, from the start
+ *   ak-lost@T     the AK8963 NACKs 0x0C from emulated second T on (a broken
+ *                 wire to a separate magnetometer board)
  *   whoami=0xNN   the MPU-9250's WHO_AM_I reads 0xNN (also after resets)
  *   stuck@T       from emulated second T a slave holds SDA low: the transfer
  *                 in flight at T, or the next one, never completes until the
@@ -25,12 +27,13 @@ typedef enum {
 	FAULT_WHOAMI,
 	FAULT_STUCK,
 	FAULT_RESET,
+	FAULT_AK_LOST,
 } fault_kind_t;
 
 typedef struct fault_t {
 	fault_kind_t kind;
 	char spec[48];
-	double at_s;		/* stuck@T, reset@T */
+	double at_s;		/* stuck@T, reset@T, ak-lost@T */
 	uint8_t value;		/* whoami= */
 	int effective;
 	double effective_s;

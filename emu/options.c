@@ -15,7 +15,7 @@ static const char usage[] =
 	"                   [--pty] [--pty-link PATH] [--pty-idle S]\n"
 	"                   [--realtime] [--ad0 0|1] [--asa X,Y,Z] [--fault SPEC]... [--trace]\n"
 	"one of --elf and --bootloader at least; --pty-link implies --pty\n"
-	"faults: mpu-absent, ak-absent, whoami=0xNN, stuck@T, reset@T\n"
+	"faults: mpu-absent, ak-absent, ak-lost@T, whoami=0xNN, stuck@T, reset@T\n"
 	"see docs/emulator.md\n";
 
 static int fail(const char *fmt, const char *arg)

@@ -115,6 +115,22 @@ def test_absent_magnetometer_leaves_six_axes_streaming(sim_run):
     assert {"MAG_FAULT", "MAG_INVALID"} <= _status_flags(run)
 
 
+def test_magnetometer_lost_mid_run_falls_back_to_six_axes(sim_run):
+    run, _ = sim_run(board="uno", scenario="static", seconds=3.0, faults=("ak-lost@1.5",))
+    raw = _of(run, "RAW")
+    t = _raw_times_s(run)
+    before, after = [m for m in raw if 0.5 < m.t_us * 1e-6 < 1.4], [m for m in raw if m.t_us * 1e-6 > 1.6]
+    assert before and not any(m.mag_flags & 0x08 for m in before)
+    assert after and all(m.mag_flags & 0x08 for m in after)  # ABSENT
+    att = [m for m in _of(run, "ATTITUDE") if m.t_us * 1e-6 > 1.6]
+    assert att and all(m.flags & 0x02 for m in att)  # MAG_UNUSED: 6-DOF
+    assert "AK_NACK" in _status_faults(run)
+    assert "ak8963: stopped answering" in [m.text for m in _of(run, "TEXT")]
+    # the MPU-9250 streams on at the full rate, nothing dropped
+    assert np.sum(t > 1.6) >= 0.98 * RATE_HZ * (run.emu.emulated_s - 1.6)
+    assert _of(run, "STATUS")[-1].dropped == 0
+
+
 def test_stuck_bus_is_recovered(sim_run, board):
     run, analysis = sim_run(board=board, scenario="static", seconds=4.0, faults=("stuck@2.0",))
     assert "BUS_TIMEOUT" in _status_faults(run)

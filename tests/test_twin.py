@@ -322,3 +322,34 @@ def test_avr_core_functions_agree_bit_for_bit(emulator, board):
     assert np.array_equal(r["chip"], twin.ak8963_to_chip(h))
     assert np.array_equal(r["body"], twin.chip_to_body(twin.ak8963_to_chip(h)))
     assert np.array_equal(r["adj"].ravel(), twin.asa_adjust(h.ravel(), asa.ravel()))
+
+
+def test_avr_calibration_agrees_bit_for_bit(emulator, board):
+    """calibration_apply, assembly on the AVR (core/avr/calibration_avr.S) against the C++
+    on the host: random and extreme counts, offsets and matrices (rows kept within
+    calibration_valid's sum |m| < 4), with and without g-sensitivity."""
+    rng = np.random.default_rng(21)
+    n = 3000
+    rec = np.zeros(n, twin.CAL_RECORD)
+    for name in ("accel_m", "mag_m"):
+        m = rng.integers(-32768, 32768, (n, 9))
+        m[: n // 3] = np.where(rng.random((n // 3, 9)) < 0.5, 0, 16384) + rng.integers(-400, 400, (n // 3, 9))
+        rows = m.reshape(n, 3, 3)
+        over = np.abs(rows).sum(axis=2, keepdims=True)
+        rows = np.where(over >= 4 * 16384, rows * (4 * 16384 - 1) // over, rows)
+        rec[name] = rows.reshape(n, 9)
+    extreme = np.array([-32768, -32767, -1, 0, 1, 32766, 32767])
+    for name in ("gyro_bias", "accel_offset", "mag_offset", "accel", "gyro", "mag"):
+        v = rng.integers(-32768, 32768, (n, 3))
+        pick = rng.random((n, 3)) < 0.2
+        v[pick] = rng.choice(extreme, pick.sum())
+        rec[name] = v
+    rec["gsens_q16"] = rng.integers(-4199, 4200, (n, 9))
+    rec["gsens_q16"][: n // 4] = 0
+    rec["has_gsens"] = np.any(rec["gsens_q16"] != 0, axis=1)
+    want = twin.calibrate(rec)
+    assert np.any(want == 32767) and np.any(want == -32768)  # the saturations are exercised
+    got = twin.math_on_avr("calibrate", rec, board)
+    for i, part in enumerate(("accel", "gyro", "mag")):
+        bad = np.flatnonzero(np.any(got[part] != want[:, 3 * i:3 * i + 3], axis=1))
+        assert bad.size == 0, f"{part} differs first at record {bad[:1]}"

@@ -106,6 +106,7 @@ void App::start_mag(uint32_t now_us) {
 
 void App::start_sensors(uint32_t now_us) {
   last_retry_us_ = now_us;
+  twi_.disarm();  // no sample reads while the chip is reset and configured
   const SensorError e = mpu_.configure(mpu_config_);
   if (e != SensorError::kNone) {
     state_ = State::kMpuFailed;
@@ -140,7 +141,13 @@ void App::start_sensors(uint32_t now_us) {
   drdy_timeout_us_ = 5000000UL / settings_.rate_hz;
   if (drdy_timeout_us_ < kDrdyTimeoutMinUs) drdy_timeout_us_ = kDrdyTimeoutMinUs;
   state_ = State::kRunning;
-  handled_drdy_ = hal::drdy_latest().count;
+  handled_drdy_ = hal::drdy_count();
+  // From here each data-ready starts the sample's burst read itself (hal/avr/twi.h), the
+  // field's with it when asked.
+  twi_.arm(mpu_.address(), mpu9250::ACCEL_XOUT_H, mpu9250::kSampleBytes);
+  twi_.arm_second(ak8963::kAddress, ak8963::ST1, ak8963::kReadBytes);
+  mag_count_ = 0;
+  if (mag_ok_) twi_.chain_next();
   last_sample_us_ = hal::micros();
   if (mag_ok_) set_fault(Fault::kNone, now_us);  // a missing AK8963 stays reported
   if (mpu_.kind() == ImuKind::kMpu9255) {
@@ -165,40 +172,53 @@ void App::on_bus_error(BusResult r, uint32_t now_us) {
   say(now_us, t);
 }
 
-void App::on_sample(uint32_t t_us) {
+void App::on_sample(const hal::Twi::Prefetch& pf) {
   hal::probe_begin(kProbeSample);
-  handle_sample(t_us);
+  handle_sample(pf);
   hal::probe_end(kProbeSample);
 }
 
-void App::handle_sample(uint32_t t_us) {
+void App::handle_sample(const hal::Twi::Prefetch& pf) {
+  const uint32_t t_us = pf.drdy_t_us;
   Mpu9250Sample s;
-  BusResult r = mpu_.read_sample(&s);
+  BusResult r = pf.result;
+  if (r == BusResult::kOk) Mpu9250::parse_sample(pf.bytes, &s);
+  twi_.release();  // the next data-ready may read from here on
   if (r != BusResult::kOk) {
     ++dropped_;
     on_bus_error(r, hal::micros());
     return;
   }
-  // Above 100 Hz the field is read every mag_every_-th sample; the register check below
-  // keeps off those samples, so that the longest sample carries one of the two, not both.
-  bool ak_read = false;
-  if (mag_ok_ && ++mag_count_ >= mag_every_) {
-    mag_count_ = 0;
-    ak_read = mag_every_ > 1;
-    r = ak_.read(&mag_);
-    if (r == BusResult::kOk) {
+  // The field comes with the sample read after its request: every mag_every_-th sample
+  // (the AK8963 runs at 100 Hz), through the same background transaction (twi.h).
+  if (pf.second) {
+    if (pf.second_result == BusResult::kOk) {
+      Ak8963::parse(pf.second_bytes, &mag_);
       mag_flags_ = 0;
       if (mag_.st1 & ak8963::kDrdy) mag_flags_ |= kMagNew;
       if (mag_.st1 & ak8963::kDor) mag_flags_ |= kMagDor;
       if (mag_.st2 & ak8963::kHofl) mag_flags_ |= kMagHofl;
     } else {
       mag_flags_ = kMagAbsent;
-      on_bus_error(r, hal::micros());
+      const uint32_t now = hal::micros();
+      if (pf.second_result == BusResult::kNackAddress) {
+        mag_ok_ = false;  // 6-DOF from here; run() retries start_mag() every five seconds
+        last_mag_retry_us_ = now;
+        set_fault(Fault::kAkNack, now);
+        Text t;
+        say(now, t.str_P(PSTR("ak8963: stopped answering")));
+      } else {
+        on_bus_error(pf.second_result, now);
+      }
     }
   } else if (!mag_ok_) {
     mag_flags_ = kMagAbsent;
   } else {
     mag_flags_ &= static_cast<uint8_t>(~kMagNew);  // not read this time: nothing new
+  }
+  if (mag_ok_ && ++mag_count_ >= mag_every_) {
+    mag_count_ = 0;
+    twi_.chain_next();
   }
   // Per-message rates: RAW every raw_on-th sample, ATTITUDE every att_on-th (0 = off).
   const bool raw_due = settings_.raw_on && ++raw_count_ >= settings_.raw_on;
@@ -211,7 +231,10 @@ void App::handle_sample(uint32_t t_us) {
     set_fault(Fault::kNone, hal::micros());  // samples flow again
   }
   // ArduPilot-style checked registers: one configuration register a tenth of a second.
-  if (++check_count_ >= check_every_ && !ak_read) {
+  // It keeps off samples that sent an ATTITUDE frame, when there are others, so that at
+  // high rates the longest sample carries one of the two, not both.
+  const bool att_sent = settings_.att_on > 1 && att_count_ == 0;
+  if (++check_count_ >= check_every_ && !att_sent) {
     check_count_ = 0;
     if (mpu_.check_next() == SensorError::kVerify) on_drdy_timeout(hal::micros());
   }
@@ -437,12 +460,13 @@ void App::run() {
 
   for (;;) {
     const uint32_t wake_us = hal::micros();
-    const hal::DrdyEvent ev = hal::drdy_latest();
-    if (state_ == State::kRunning && ev.count != handled_drdy_) {
-      const uint32_t missed = ev.count - handled_drdy_ - 1;  // interrupts we never serviced
+    hal::Twi::Prefetch pf;
+    if (state_ == State::kRunning && twi_.collect(&pf)) {
+      // data-ready interrupts whose sample was never read (both buffers were full)
+      const uint32_t missed = pf.drdy_count - handled_drdy_ - 1;
       dropped_ += missed;
-      handled_drdy_ = ev.count;
-      on_sample(ev.t_us);
+      handled_drdy_ = pf.drdy_count;
+      on_sample(pf);
     }
     now = hal::micros();
     if (state_ == State::kRunning && now - last_sample_us_ > drdy_timeout_us_) on_drdy_timeout(now);
@@ -460,15 +484,19 @@ void App::run() {
     }
 
     busy_us_ += hal::micros() - wake_us;
-    // Sleep until the next interrupt (data-ready, UART, timer overflow at most 33 ms away),
-    // unless a sample is already waiting.
+    // Sleep until there is work: a sample's bytes (or a read past its time budget), a
+    // received byte, or a timer overflow (at most 33 ms away: the timeouts and STATUS
+    // above). Other interrupts (a sample's bus bytes, the data-ready that starts its read,
+    // the UART sending) only put the CPU back to sleep.
+    const uint8_t ovf = hal::overflows8();
     cli();
-    if ((!hal::drdy_since(handled_drdy_) || state_ != State::kRunning) &&
-        !hal::uart_rx_available()) {
+    while (twi_.wait_state() != hal::Twi::Wait::kMain && !hal::uart_rx_available() &&
+           hal::overflows8() == ovf) {
       sleep_enable();
       sei();
       sleep_cpu();
       sleep_disable();
+      cli();
     }
     sei();
   }

@@ -26,8 +26,8 @@ class App {
 
   void start_sensors(uint32_t now_us);
   void start_mag(uint32_t now_us);
-  void on_sample(uint32_t t_us);
-  void handle_sample(uint32_t t_us);
+  void on_sample(const hal::Twi::Prefetch& pf);
+  void handle_sample(const hal::Twi::Prefetch& pf);
   void on_drdy_timeout(uint32_t now_us);
   void on_bus_error(BusResult r, uint32_t now_us);
   void set_fault(Fault f, uint32_t now_us);

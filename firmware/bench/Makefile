@@ -14,7 +14,8 @@ $(error BOARD must be uno or mega2560)
 endif
 BUILD := ../../build/bench/$(BOARD)
 CXX := avr-g++
-CORE := ../core/ahrs_fx.cpp ../core/ahrs_fx_angles.cpp ../core/fx_atan.cpp ../core/fx_math.cpp
+CORE := ../core/ahrs_fx.cpp ../core/ahrs_fx_angles.cpp ../core/fx_atan.cpp ../core/fx_math.cpp \
+        ../core/calibration.cpp
 HDRS := $(wildcard ../core/*.h) $(wildcard ../core/avr/*.h) bench_samples.h bench_load.h
 # The firmware's flags (firmware/Makefile), file by file: -mcall-prologues everywhere but
 # core/ahrs_fx.cpp, so the cycles measured here are the firmware's.

@@ -29,6 +29,7 @@
 #include <avr/sleep.h>
 
 #include "core/ahrs_fx.h"
+#include "core/calibration.h"
 #include "core/axes.h"
 #include "core/fx_math.h"
 
@@ -140,6 +141,20 @@ int main() {
                     : op == 7 ? fx::mul_su(static_cast<int16_t>(a), b)
                               : static_cast<int32_t>(fx::mul_uu(a, b));
         tx32(r);
+      } else if (op == 10) {  // calibration_apply on one record (twin.CAL_RECORD)
+        fx::Calibration c;
+        fx::CalibrationCounts k;
+        int16_t v[9];
+        for (uint8_t i = 0; i < 9; ++i) c.accel.m[i] = static_cast<int16_t>(rx16());
+        for (uint8_t i = 0; i < 9; ++i) c.mag.m[i] = static_cast<int16_t>(rx16());
+        for (uint8_t i = 0; i < 3; ++i) k.gyro_bias[i] = static_cast<int16_t>(rx16());
+        for (uint8_t i = 0; i < 3; ++i) k.accel_offset[i] = static_cast<int16_t>(rx16());
+        for (uint8_t i = 0; i < 3; ++i) k.mag_offset[i] = static_cast<int16_t>(rx16());
+        for (uint8_t i = 0; i < 9; ++i) k.gsens_q16[i] = static_cast<int16_t>(rx16());
+        k.has_gsens = rx() != 0;
+        for (uint8_t i = 0; i < 9; ++i) v[i] = static_cast<int16_t>(rx16());
+        fx::calibration_apply(c, k, v, v + 3, v + 6);
+        for (uint8_t i = 0; i < 9; ++i) tx16(static_cast<uint16_t>(v[i]));
       } else if (op == 9) {
         fx::Vec3i16 h;
         h.x = static_cast<int16_t>(rx16());

@@ -1,6 +1,9 @@
 #include "calibration.h"
 
 #include "fx_math.h"  // dot3, hi16, sat16
+#if defined(__AVR__)
+#include "core/avr/calibration_avr.h"
+#endif
 
 namespace fx {
 
@@ -26,6 +29,7 @@ const int32_t kAccelLsbPerG[4] = {16384, 8192, 4096, 2048};
 
 // out = M v, Q1.14 matrix times counts, rounded and saturated. v is within int16 and each
 // row of M has sum |m| < 4.0 (calibration_valid), so the int32 sum cannot overflow.
+#if !defined(__AVR__)
 void mul_q14(const Matrix3Q14& a, const int16_t v[3], int16_t out[3]) {
   for (uint8_t r = 0; r < 3; ++r) {
     const int32_t acc = (1L << 13) + dot3(a.m + 3 * r, v);  // exact 16 x 16, rounding
@@ -33,6 +37,7 @@ void mul_q14(const Matrix3Q14& a, const int16_t v[3], int16_t out[3]) {
     out[r] = sat16(static_cast<int32_t>(hi16(acc)) * 4 + (static_cast<uint16_t>(acc) >> 14));
   }
 }
+#endif
 
 }  // namespace
 
@@ -77,8 +82,25 @@ void calibration_prepare(const Calibration& c, uint8_t gyro_fs, uint8_t accel_fs
   }
 }
 
+#if defined(__AVR__)
+// The assembly's view of the two structures (core/avr/calibration_avr.h).
+static_assert(__builtin_offsetof(Calibration, accel) == C_ACCEL_M &&
+                  __builtin_offsetof(Calibration, mag) == C_MAG_M &&
+                  __builtin_offsetof(CalibrationCounts, gyro_bias) == K_GBIAS &&
+                  __builtin_offsetof(CalibrationCounts, accel_offset) == K_AOFF &&
+                  __builtin_offsetof(CalibrationCounts, mag_offset) == K_MOFF &&
+                  __builtin_offsetof(CalibrationCounts, gsens_q16) == K_GSENS &&
+                  __builtin_offsetof(CalibrationCounts, has_gsens) == K_HAS_GSENS,
+              "the offsets of core/avr/calibration_avr.h");
+#endif
+
+// On AVR the same integers come from core/avr/calibration_avr.S (tests/test_twin.py
+// compares the two bit for bit); this is the definition, and what the host runs.
 void calibration_apply(const Calibration& c, const CalibrationCounts& k, int16_t accel[3],
                        int16_t gyro[3], int16_t mag[3]) {
+#if defined(__AVR__)
+  fx_avr_calibrate(&c, &k, accel, gyro, mag);
+#else
   int16_t v[3];
   for (uint8_t i = 0; i < 3; ++i) v[i] = sat16(static_cast<int32_t>(accel[i]) - k.accel_offset[i]);
   mul_q14(c.accel, v, accel);
@@ -92,6 +114,7 @@ void calibration_apply(const Calibration& c, const CalibrationCounts& k, int16_t
   }
   for (uint8_t i = 0; i < 3; ++i) v[i] = sat16(static_cast<int32_t>(mag[i]) - k.mag_offset[i]);
   mul_q14(c.mag, v, mag);
+#endif
 }
 
 }  // namespace fx

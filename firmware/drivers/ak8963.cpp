@@ -40,13 +40,16 @@ SensorError Ak8963::configure() {
 BusResult Ak8963::read(Ak8963Sample* out) {
   uint8_t b[kReadBytes];
   const BusResult r = bus_.read_regs(kAddress, ST1, b, kReadBytes);
-  if (r != BusResult::kOk) return r;
+  if (r == BusResult::kOk) parse(b, out);
+  return r;
+}
+
+void Ak8963::parse(const uint8_t* b, Ak8963Sample* out) {
   out->st1 = b[0];
   for (uint8_t i = 0; i < 3; ++i) {
     out->field[i] = static_cast<int16_t>(b[1 + 2 * i] | (b[2 + 2 * i] << 8));  // little-endian
   }
   out->st2 = b[7];
-  return r;
 }
 
 }  // namespace fx

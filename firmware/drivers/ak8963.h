@@ -24,6 +24,8 @@ class Ak8963 {
   // Reads ST1, the three axes and ST2 in one burst; reading ST2 releases the data registers
   // for the next measurement (AK 6.4.3.2).
   BusResult read(Ak8963Sample* out);
+  // A sample from those 8 bytes, however they were read (the app's prefetch).
+  static void parse(const uint8_t* bytes, Ak8963Sample* out);
 
   const uint8_t* asa() const { return asa_; }
   uint8_t cntl1() const { return cntl1_; }

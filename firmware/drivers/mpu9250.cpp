@@ -68,14 +68,17 @@ SensorError Mpu9250::configure(const Mpu9250Config& c) {
 BusResult Mpu9250::read_sample(Mpu9250Sample* out) {
   uint8_t b[kSampleBytes];
   const BusResult r = bus_.read_regs(addr_, ACCEL_XOUT_H, b, kSampleBytes);
-  if (r != BusResult::kOk) return r;
+  if (r == BusResult::kOk) parse_sample(b, out);
+  return r;
+}
+
+void Mpu9250::parse_sample(const uint8_t* b, Mpu9250Sample* out) {
   // Big-endian pairs (RM registers 59..72).
   for (uint8_t i = 0; i < 3; ++i) {
     out->accel[i] = static_cast<int16_t>((b[2 * i] << 8) | b[2 * i + 1]);
     out->gyro[i] = static_cast<int16_t>((b[8 + 2 * i] << 8) | b[8 + 2 * i + 1]);
   }
   out->temp = static_cast<int16_t>((b[6] << 8) | b[7]);
-  return r;
 }
 
 SensorError Mpu9250::check_next() {

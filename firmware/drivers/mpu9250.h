@@ -51,6 +51,8 @@ class Mpu9250 {
   SensorError configure(const Mpu9250Config& config);
   // Reads one sample (14-byte burst from ACCEL_XOUT_H).
   BusResult read_sample(Mpu9250Sample* out);
+  // A sample from those 14 bytes, however they were read (the app's prefetch).
+  static void parse_sample(const uint8_t* bytes, Mpu9250Sample* out);
   // Re-reads one configuration register per call, round robin, and reports whether it still
   // holds what configure() wrote: a chip that reset itself (brown-out) fails this check.
   SensorError check_next();

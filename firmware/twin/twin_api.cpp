@@ -2,10 +2,12 @@
 // compiles, built by firmware/twin/Makefile into build/host/libfixahrs_twin.so and loaded
 // by host/fixahrs/twin.py (ctypes). Vectorised entry points run n samples per call.
 // Nothing here computes anything itself; it only moves arrays in and out of the core.
+#include <string.h>
 #include <stddef.h>
 #include <stdint.h>
 
 #include "core/ahrs_fx.h"
+#include "core/calibration.h"
 #include "core/axes.h"
 #include "core/fx_math.h"
 
@@ -109,6 +111,28 @@ void fxt_chip_to_body_many(size_t n, const int16_t* in, int16_t* out) {
 
 void fxt_asa_adjust_many(size_t n, const int16_t* h, const uint8_t* asa, int16_t* out) {
   for (size_t i = 0; i < n; ++i) out[i] = fx::ak8963_adjust(h[i], asa[i]);
+}
+
+// calibration_apply on packed records (twin.CAL_RECORD, as bench_uart's 'M' 10 reads them):
+// accel matrix [9], mag matrix [9], gyro_bias [3], accel_offset [3], mag_offset [3],
+// gsens_q16 [9] (int16), has_gsens (u8), accel [3], gyro [3], mag [3] (int16); out: the
+// calibrated accel, gyro, mag.
+void fxt_calibrate_many(size_t n, const uint8_t* records, int16_t* out) {
+  for (size_t i = 0; i < n; ++i, records += 91, out += 9) {
+    fx::Calibration c;
+    fx::CalibrationCounts k;
+    int16_t v[9];
+    memcpy(c.accel.m, records, 18);
+    memcpy(c.mag.m, records + 18, 18);
+    memcpy(k.gyro_bias, records + 36, 6);
+    memcpy(k.accel_offset, records + 42, 6);
+    memcpy(k.mag_offset, records + 48, 6);
+    memcpy(k.gsens_q16, records + 54, 18);
+    k.has_gsens = records[72] != 0;
+    memcpy(v, records + 73, 18);
+    fx::calibration_apply(c, k, v, v + 3, v + 6);
+    memcpy(out, v, 18);
+  }
 }
 
 }  // extern "C"

@@ -12,9 +12,11 @@
   values,
   given as the board gets them at boot, from its EEPROM (settings_image.py, as replay.py
   does; `set rate` on --uart-in while the board runs is the fallback: see the note in
-  docs/host.md, a reconfiguration leaves the firmware's filter rejecting the accelerometer), with RAW frames off so they do not fill the UART: a rate
+  docs/host.md, a reconfiguration leaves the firmware's filter rejecting the accelerometer),
+  with RAW frames off and ATTITUDE at up to 200 Hz, so the UART is not the limit: a rate
   is sustained when the board counts no dropped data-ready (STATUS.dropped == 0) and the
-  longest sample (probe 11: bus reads, calibration, filter, telemetry) fits in the period.
+  median sample (probe 11: from the sample's bytes in memory, read in the background since
+  its data-ready, through calibration, filter and telemetry) fits in the period.
 
 firmware/bench/run_bench.py calls core_probes() for its table.
 """
@@ -43,6 +45,9 @@ PROBE_UPDATE, PROBE_SAMPLE = "10", "11"
 BENCH_SECONDS = 5.0  # the bench programs halt after ~1.5 emulated s
 TRIAL_SECONDS = 2.5  # per rate: the command, then two STATUS frames at the new rate
 TRIAL_RATES_HZ = tuple(r for r in RATES_HZ if r >= 100)  # 100, 125, 200, 250, 500, 1000
+# ATTITUDE at most this often in a trial: what 115200 baud carries with the STATUS frames
+# (40-byte frames, docs/status.md). Faster, the line and not the CPU would set the limit.
+TRIAL_ATTITUDE_MAX_HZ = 200
 TRIAL_SCENARIO = "aerobatic"
 
 
@@ -94,12 +99,14 @@ def firmware_size(board: str) -> dict:
 
 def rate_trial(board: str, rate_hz: int, seconds: float = TRIAL_SECONDS,
                workdir: Path | None = None, scenario: str = TRIAL_SCENARIO) -> dict:
-    """The firmware at rate_hz with RAW frames off, through `scenario` (9-DOF)."""
+    """The firmware at rate_hz with RAW frames off and ATTITUDE at up to 200 Hz (every
+    ceil(rate / 200)-th sample), through `scenario` (9-DOF)."""
     b = lookup_board(board)
     with tempfile.TemporaryDirectory(prefix="fixahrs-bench-") as tmp:
         d = Path(workdir or tmp)
         d.mkdir(parents=True, exist_ok=True)
-        settings = Settings(rate_hz=rate_hz, raw_on=0)
+        att_on = -(-rate_hz // TRIAL_ATTITUDE_MAX_HZ)
+        settings = Settings(rate_hz=rate_hz, raw_on=0, att_on=att_on)
         rows = d / f"input-{rate_hz}.fxin"
         fxin.write_input(rows, sensor_rows(scenario, seconds + 0.5, SensorErrors(), 0,
                                            ROW_RATE_HZ, output_rate_hz=rate_hz))
@@ -149,7 +156,12 @@ def rate_trial(board: str, rate_hz: int, seconds: float = TRIAL_SECONDS,
         "attitude_frames": len(att),
         "frames_lost": stats.seq_gaps,
         "scenario": scenario,
-        "sustained": applied and dropped == 0 and sample["max"] < period,
+        "att_on": att_on,
+        # The sample's read runs in the background from its data-ready on (hal/avr/twi.h),
+        # so a long sample (one that also reads the AK8963) may run into the next period
+        # without losing it: sustained means no data-ready lost, and the typical sample
+        # shorter than the period.
+        "sustained": applied and dropped == 0 and sample["median"] < period,
     }
 
 

@@ -54,7 +54,7 @@ class EmuOptions:
     uart_out: Path | None = None
     uart_in: Path | None = None
     model_log: Path | None = None
-    faults: tuple[str, ...] = ()  # mpu-absent, ak-absent, whoami=0xNN, stuck@T, reset@T
+    faults: tuple[str, ...] = ()  # mpu-absent, ak-absent, ak-lost@T, whoami=0xNN, stuck@T, reset@T
     realtime: bool = False
     ad0: int | None = None
     asa: tuple[int, int, int] | None = None

@@ -81,6 +81,7 @@ def library(ubsan: bool = False) -> ctypes.CDLL:
         "fxt_ak8963_to_chip_many": [size_t, _i16p, _i16p],
         "fxt_chip_to_body_many": [size_t, _i16p, _i16p],
         "fxt_asa_adjust_many": [size_t, _i16p, _u8p, _i16p],
+        "fxt_calibrate_many": [size_t, ctypes.c_void_p, _i16p],
     }
     for name, args in sigs.items():
         fn = getattr(lib, name)
@@ -244,6 +245,22 @@ def chip_to_body(v) -> np.ndarray:
     return out
 
 
+# calibration_apply's inputs (core/calibration.h): the two Q14 matrices, the per-range
+# counts of calibration_prepare, and one sample in chip axes.
+CAL_RECORD = np.dtype([("accel_m", "<i2", 9), ("mag_m", "<i2", 9), ("gyro_bias", "<i2", 3),
+                       ("accel_offset", "<i2", 3), ("mag_offset", "<i2", 3),
+                       ("gsens_q16", "<i2", 9), ("has_gsens", "u1"), ("accel", "<i2", 3),
+                       ("gyro", "<i2", 3), ("mag", "<i2", 3)])
+
+
+def calibrate(records: np.ndarray) -> np.ndarray:
+    """calibration_apply on CAL_RECORD records: (n, 9) int16, accel, gyro, mag."""
+    rec = np.ascontiguousarray(np.asarray(records).astype(CAL_RECORD))
+    out = np.zeros((len(rec), 9), np.int16)
+    library().fxt_calibrate_many(len(rec), rec.ctypes.data_as(ctypes.c_void_p), out)
+    return out
+
+
 def asa_adjust(h, asa) -> np.ndarray:
     h = np.ascontiguousarray(np.asarray(h, dtype=np.int16).ravel())
     a = np.ascontiguousarray(np.broadcast_to(np.asarray(asa, dtype=np.uint8), h.shape))
@@ -349,6 +366,8 @@ MATH_OPS = {
     "mul_uu": (8, np.dtype([("a", "<u2"), ("b", "<u2")]), np.dtype([("r", "<u4")])),
     "axes": (9, np.dtype([("h", "<i2", 3), ("asa", "u1", 3)]),
              np.dtype([("chip", "<i2", 3), ("body", "<i2", 3), ("adj", "<i2", 3)])),
+    "calibrate": (10, CAL_RECORD, np.dtype([("accel", "<i2", 3), ("gyro", "<i2", 3),
+                                            ("mag", "<i2", 3)])),
 }
 
 

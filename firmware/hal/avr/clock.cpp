@@ -52,6 +52,8 @@ void clock_init() {
   TIMSK1 = _BV(TOIE1);
 }
 
+uint8_t overflows8() { return static_cast<uint8_t>(g_overflows); }  // one byte: atomic
+
 uint32_t micros() {
   const uint8_t sreg = SREG;
   cli();

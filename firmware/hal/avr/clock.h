@@ -10,6 +10,9 @@ namespace hal {
 void clock_init();
 // Safe with interrupts on or off (also inside an ISR).
 uint32_t micros();
+// The low byte of the Timer1 overflow count (one every 32.768 ms): for the main loop's
+// sleep, which wakes for its timeouts only when this has moved.
+uint8_t overflows8();
 
 // Least free RAM since boot: bytes between the end of .bss and the stack that the stack has
 // never reached (RAM is painted with a pattern at reset), counted up to kStackScanMax: that

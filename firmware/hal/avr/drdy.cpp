@@ -4,15 +4,16 @@
 
 #include "board.h"
 #include "clock.h"
+#include "twi.h"
 
 namespace {
 volatile uint32_t g_count = 0;
-volatile uint32_t g_t_us = 0;
 }  // namespace
 
 ISR(FX_DRDY_VECT) {
-  g_t_us = fx::hal::micros();
-  g_count = g_count + 1;
+  const uint32_t n = g_count + 1;
+  g_count = n;
+  fx::hal::twi_prefetch_kick(n, fx::hal::micros());  // the sample's read, when armed (twi.h)
 }
 
 namespace fx {
@@ -20,14 +21,12 @@ namespace hal {
 
 void drdy_init() { FX_DRDY_SETUP(); }
 
-bool drdy_since(uint32_t handled) { return g_count != handled; }  // callers hold cli
-
-DrdyEvent drdy_latest() {
+uint32_t drdy_count() {
   const uint8_t sreg = SREG;
   cli();
-  const DrdyEvent e{g_count, g_t_us};
+  const uint32_t n = g_count;
   SREG = sreg;
-  return e;
+  return n;
 }
 
 }  // namespace hal

@@ -7,10 +7,10 @@
 
 #include "board.h"
 #include "clock.h"
+#include "twi_isr.h"
 
-namespace {
-
-// The transfer the ISR is working on. `done` is set by the ISR when it ends.
+// The transfer the ISR is working on. `done` is set by the ISR when it ends. (twi_isr.S
+// reads rx, nrx and index too, hence C linkage.)
 struct Transfer {
   uint8_t sla;  // 7-bit address << 1
   const uint8_t* tx;
@@ -21,7 +21,54 @@ struct Transfer {
   volatile bool done;
   volatile fx::BusResult result;
 };
-Transfer g_xfer;
+extern "C" {
+Transfer fx_twi_xfer;
+// TWI_vect (twi_isr.S) handles received data bytes and jumps here for every other status.
+void fx_twi_isr_slow() __attribute__((signal, used, externally_visible));
+}
+static_assert(__builtin_offsetof(Transfer, rx) == TWI_X_RX &&
+                  __builtin_offsetof(Transfer, nrx) == TWI_X_NRX &&
+                  __builtin_offsetof(Transfer, index) == TWI_X_INDEX,
+              "the offsets of hal/avr/twi_isr.h");
+#define g_xfer fx_twi_xfer
+
+namespace {
+
+// The prefetch (twi.h): its configuration, and two slots so that one sample can be read
+// while the previous one waits to be collected. Slots are used in turn, so they are
+// collected in the order they were read. A slot is kFree (armed, waiting for a data-ready),
+// kPending (kicked while a blocking transfer held the bus), kRunning (on the wire) or
+// kEnded (waiting for collect()).
+enum SlotState : uint8_t { kFree = 0, kPending, kRunning, kEnded };
+struct Slot {
+  volatile uint8_t state;
+  volatile fx::BusResult result;
+  volatile fx::BusResult result_2;
+  bool second;                // the second burst is read with this one
+  uint32_t drdy_count;
+  uint32_t drdy_t_us;
+  uint8_t bytes[fx::hal::Twi::kPrefetchMax];
+  uint8_t bytes_2[fx::hal::Twi::kSecondMax];
+};
+struct Prefetch {
+  volatile bool armed;
+  uint8_t sla7, reg, n;       // the first burst
+  uint8_t sla7_2, reg_2, n_2; // the second
+  volatile bool chain;        // the next read to start carries the second burst
+  uint16_t budget_1;          // ticks: the first burst alone, and both
+  uint16_t budget_2;
+  // the slot on the wire
+  volatile uint8_t run;       // its index, kNone when none
+  volatile bool in_second;
+  volatile uint16_t t0;       // ticks at its START
+  uint16_t budget;
+  uint8_t kick;               // the slot the next data-ready uses
+  uint8_t take;               // the slot collect() looks at
+  Slot slot[2];
+};
+constexpr uint8_t kNone = 0xFF;
+Prefetch g_pf;
+volatile bool g_blocking = false;  // a blocking transfer owns the bus
 
 constexpr uint8_t kRun = _BV(TWINT) | _BV(TWEN) | _BV(TWIE);
 
@@ -36,18 +83,81 @@ inline uint16_t ticks() {
   return t;
 }
 
+// Starts a transfer (the bus idle, no STOP still on the wire).
+void start(uint8_t addr7, const uint8_t* tx, uint8_t ntx, uint8_t* rx, uint8_t nrx) {
+  g_xfer.sla = static_cast<uint8_t>((addr7 << 1) | (ntx == 0 ? TW_READ : TW_WRITE));
+  g_xfer.tx = tx;
+  g_xfer.ntx = ntx;
+  g_xfer.rx = rx;
+  g_xfer.nrx = nrx;
+  g_xfer.index = 0;
+  g_xfer.result = fx::BusResult::kError;
+  g_xfer.done = false;
+  TWCR = kRun | _BV(TWSTA);
+}
+
+// The slot on the wire has ended with r (for its current burst); interrupts off.
+void slot_ended(fx::BusResult r) {
+  Slot& s = g_pf.slot[g_pf.run];
+  if (g_pf.in_second) {
+    s.result_2 = r;  // the first burst's bytes stand whatever this one did
+  } else {
+    s.result = r;
+  }
+  s.state = kEnded;
+  g_pf.run = kNone;
+}
+
 inline void finish(fx::BusResult r, bool stop) {
+  if (g_pf.run != kNone) {
+    Slot& s = g_pf.slot[g_pf.run];
+    if (r == fx::BusResult::kOk && s.second && !g_pf.in_second) {
+      // The second burst through a repeated START: no STOP between, one transaction.
+      s.result = r;
+      g_pf.in_second = true;
+      start(g_pf.sla7_2, &g_pf.reg_2, 1, s.bytes_2, g_pf.n_2);
+      return;
+    }
+    slot_ended(r);
+  }
   g_xfer.result = r;
   g_xfer.done = true;
   // STOP: TWSTO clears itself once sent; no interrupt follows (ATmega328P 22.7.1).
   TWCR = stop ? (_BV(TWINT) | _BV(TWEN) | _BV(TWSTO)) : (_BV(TWINT) | _BV(TWEN));
 }
 
+// The pending slot `i` onto the wire (interrupts off). False, leaving it pending, while
+// the previous transfer's STOP is still being sent.
+bool start_slot(uint8_t i) {
+  if (TWCR & _BV(TWSTO)) return false;
+  Slot& s = g_pf.slot[i];
+  s.second = g_pf.chain;
+  g_pf.chain = false;
+  s.result_2 = fx::BusResult::kError;
+  s.state = kRunning;
+  g_pf.in_second = false;
+  g_pf.budget = s.second ? g_pf.budget_2 : g_pf.budget_1;
+  g_pf.run = i;
+  g_pf.t0 = ticks();
+  start(g_pf.sla7, &g_pf.reg, 1, s.bytes, g_pf.n);
+  return true;
+}
+
+// The pending slot, if any (interrupts off).
+uint8_t pending_slot() {
+  for (uint8_t i = 0; i < 2; ++i) {
+    if (g_pf.slot[i].state == kPending) return i;
+  }
+  return kNone;
+}
+
 }  // namespace
 
 // Master transmitter then master receiver, ATmega328P datasheet 22.6-22.7 (status codes
 // Tables 22-3 and 22-4; the same on the ATmega2560, chapter 24).
-ISR(TWI_vect) {
+// (An interrupt handler by another name: jumped to, ending in reti.)
+#pragma GCC diagnostic ignored "-Wmisspelled-isr"
+void fx_twi_isr_slow() {
   switch (TW_STATUS) {
     case TW_START:
     case TW_REP_START:
@@ -99,6 +209,7 @@ namespace hal {
 
 void Twi::init(uint32_t scl_hz) {
   scl_hz_ = scl_hz;
+  g_pf.run = kNone;  // (recover() has ended any read on the wire)
   // Internal pull-ups as a fallback; modules carry their own 4.7k-10k to 3.3 V.
   FX_TWI_DDR &= ~(_BV(FX_SDA_BIT) | _BV(FX_SCL_BIT));
   FX_TWI_PORT |= _BV(FX_SDA_BIT) | _BV(FX_SCL_BIT);
@@ -110,8 +221,27 @@ void Twi::init(uint32_t scl_hz) {
   byte_ticks_x2_ = static_cast<uint16_t>(2UL * 2UL * 9UL * 1000000UL / scl_hz);
 }
 
+// Budget for a transfer of `nbytes` (addresses included): the bytes at the bus rate, twice
+// over, plus 500 us for START/STOP and latency, in ticks; at most 30 ms (the timer wraps at
+// 32.8 ms), which only a transfer of more than 160 bytes at 100 kHz would reach (it takes
+// 23 ms at most even then).
+uint16_t Twi::budget_ticks(uint8_t nbytes) const {
+  const uint32_t span = 1000u + static_cast<uint32_t>(nbytes) * byte_ticks_x2_;
+  return span > 60000u ? 60000u : static_cast<uint16_t>(span);
+}
+
 BusResult Twi::transfer(uint8_t addr7, const uint8_t* tx, uint8_t ntx, uint8_t* rx,
                         uint8_t nrx) {
+  // A prefetch on the wire ends first (or times out: then it is failed and the bus
+  // recovered); from here on a data-ready's kick waits (kPending) for this transfer.
+  for (;;) {
+    cli();
+    if (g_pf.run == kNone) break;
+    sei();
+    if (overdue()) abort_prefetch();
+  }
+  g_blocking = true;
+  sei();
   // A STOP from the previous transfer may still be on the wire.
   uint16_t t0 = ticks();
   while (TWCR & _BV(TWSTO)) {
@@ -120,34 +250,145 @@ BusResult Twi::transfer(uint8_t addr7, const uint8_t* tx, uint8_t ntx, uint8_t* 
       break;
     }
   }
-  g_xfer.sla = static_cast<uint8_t>((addr7 << 1) | (ntx == 0 ? TW_READ : TW_WRITE));
-  g_xfer.tx = tx;
-  g_xfer.ntx = ntx;
-  g_xfer.rx = rx;
-  g_xfer.nrx = nrx;
-  g_xfer.index = 0;
-  g_xfer.result = BusResult::kError;
-  g_xfer.done = false;
-  // Budget: the bytes at the bus rate, twice over, plus 500 us for START/STOP and latency,
-  // in ticks; at most 30 ms (the timer wraps at 32.8 ms), which only a transfer of more
-  // than 160 bytes at 100 kHz would reach (it takes 23 ms at most even then).
-  uint32_t span = 1000u + static_cast<uint32_t>(ntx + nrx + 2u) * byte_ticks_x2_;
-  const uint16_t budget = span > 60000u ? 60000u : static_cast<uint16_t>(span);
+  const uint16_t budget = budget_ticks(static_cast<uint8_t>(ntx + nrx + 2u));
   t0 = ticks();
-  TWCR = kRun | _BV(TWSTA);
-  while (!g_xfer.done) {
+  start(addr7, tx, ntx, rx, nrx);
+  BusResult r;
+  for (;;) {
+    if (g_xfer.done) {
+      r = g_xfer.result;
+      if (r != BusResult::kOk) ++errors_;
+      break;
+    }
     if (static_cast<uint16_t>(ticks() - t0) > budget) {
       ++errors_;
       recover();
-      return BusResult::kTimeout;
+      r = BusResult::kTimeout;
+      break;
     }
   }
-  if (g_xfer.result != BusResult::kOk) ++errors_;
-  return g_xfer.result;
+  // A data-ready that came meanwhile has its read started now.
+  cli();
+  g_blocking = false;
+  start_pending();
+  sei();
+  return r;
+}
+
+// (interrupts off) A pending slot onto the wire, once the STOP before it has gone.
+void Twi::start_pending() {
+  const uint8_t i = pending_slot();
+  if (i == kNone) return;
+  const uint16_t t0 = ticks();
+  while (!start_slot(i)) {
+    if (static_cast<uint16_t>(ticks() - t0) > 400) {  // 200 us: the STOP is stuck
+      g_pf.slot[i].result = BusResult::kTimeout;
+      g_pf.slot[i].state = kEnded;
+      return;
+    }
+  }
+}
+
+bool Twi::overdue() const {
+  return g_pf.run != kNone && static_cast<uint16_t>(ticks() - g_pf.t0) > g_pf.budget;
+}
+
+void Twi::abort_prefetch() {
+  cli();
+  TWCR = 0;  // no TWI interrupt from here on
+  if (g_pf.run != kNone) slot_ended(BusResult::kTimeout);
+  sei();
+  recover();  // (collect() counts the error)
+}
+
+void Twi::arm(uint8_t addr7, uint8_t reg, uint8_t n) {
+  disarm();
+  g_pf.sla7 = addr7;
+  g_pf.reg = reg;
+  g_pf.n = n > kPrefetchMax ? kPrefetchMax : n;
+  g_pf.budget_1 = budget_ticks(static_cast<uint8_t>(g_pf.n + 3u));
+  g_pf.budget_2 = g_pf.budget_1;
+  g_pf.n_2 = 0;
+  g_pf.chain = false;
+  g_pf.kick = g_pf.take = 0;
+  g_pf.slot[0].state = g_pf.slot[1].state = kFree;
+  g_pf.run = kNone;
+  g_pf.armed = true;
+}
+
+void Twi::arm_second(uint8_t addr7, uint8_t reg, uint8_t n) {
+  g_pf.sla7_2 = addr7;
+  g_pf.reg_2 = reg;
+  g_pf.n_2 = n > kSecondMax ? kSecondMax : n;
+  g_pf.budget_2 = budget_ticks(static_cast<uint8_t>(g_pf.n + g_pf.n_2 + 6u));
+}
+
+void Twi::chain_next() {
+  if (g_pf.n_2) g_pf.chain = true;
+}
+
+void Twi::disarm() {
+  g_pf.armed = false;  // no kick from here on
+  while (g_pf.run != kNone) {
+    if (overdue()) abort_prefetch();
+  }
+}
+
+bool Twi::collect(Prefetch* out) {
+  cli();
+  if (!g_blocking && g_pf.run == kNone) start_pending();  // its kick found a STOP on the wire
+  sei();
+  if (overdue()) abort_prefetch();
+  const Slot& s = g_pf.slot[g_pf.take];
+  if (s.state != kEnded) return false;
+  out->result = s.result;
+  out->drdy_count = s.drdy_count;
+  out->drdy_t_us = s.drdy_t_us;
+  out->bytes = s.bytes;
+  out->second = s.second;
+  out->second_result = out->result == BusResult::kOk ? s.result_2 : out->result;
+  out->second_bytes = s.bytes_2;
+  if (out->result != BusResult::kOk || (out->second && out->second_result != BusResult::kOk)) {
+    ++errors_;
+  }
+  return true;
+}
+
+void Twi::release() {
+  cli();
+  Slot& s = g_pf.slot[g_pf.take];
+  if (s.state == kEnded) {
+    s.state = kFree;
+    g_pf.take ^= 1;
+  }
+  sei();
+}
+
+Twi::Wait Twi::wait_state() const {
+  if (g_pf.slot[g_pf.take].state == kEnded || overdue()) return Wait::kMain;
+  if (pending_slot() != kNone && !g_blocking) return Wait::kMain;
+  return g_pf.run != kNone ? Wait::kBus : Wait::kNone;
+}
+
+void twi_prefetch_kick(uint32_t drdy_count, uint32_t drdy_t_us) {
+  if (!g_pf.armed) return;
+  Slot& s = g_pf.slot[g_pf.kick];
+  // Both slots wait to be collected, or the bus is late: this sample is lost, and the main
+  // loop counts it from the gap in the data-ready counts.
+  if (s.state != kFree || g_pf.run != kNone || pending_slot() != kNone) return;
+  s.drdy_count = drdy_count;
+  s.drdy_t_us = drdy_t_us;
+  s.state = kPending;
+  const uint8_t i = g_pf.kick;
+  g_pf.kick ^= 1;
+  if (!g_blocking) start_slot(i);  // else the blocking transfer starts it when it ends
 }
 
 void Twi::recover() {
   ++recoveries_;
+  cli();
+  if (g_pf.run != kNone) slot_ended(BusResult::kTimeout);  // the read it interrupts failed
+  sei();
   TWCR = 0;  // TWI off: the pins are GPIOs again
   const uint8_t scl = _BV(FX_SCL_BIT);
   const uint8_t sda = _BV(FX_SDA_BIT);

@@ -2,6 +2,16 @@
 // walks START, SLA+W, register, repeated START, SLA+R and the data bytes; the caller waits
 // with a timeout. A transfer that does not finish in time (a slave holding SDA, a stuck
 // bus) is aborted and the bus recovered, so no sensor fault can hang the firmware.
+//
+// Besides those blocking transfers, one burst read can be armed as the *prefetch*: the
+// data-ready ISR starts it (twi_prefetch_kick), the TWI ISR carries it to the end, and the
+// main loop collects the bytes while the next sample's read may already be on the wire.
+// So the bus time (a 14-byte burst is ~380 us at 400 kHz) costs the CPU only its
+// interrupts, and a sample's processing can overlap the next sample's read. Two buffers:
+// a sample can wait uncollected while the next is read, so one long sample (a STATUS
+// frame, a register check) costs no data. A kick that finds a blocking transfer on the bus
+// waits for it (pending) and starts when it ends; a kick that finds both buffers full is
+// refused: the main loop counts that sample as dropped (from the data-ready counts).
 #pragma once
 #include <stdint.h>
 
@@ -17,11 +27,46 @@ class Twi final : public Bus {
   BusResult read_regs(uint8_t addr7, uint8_t reg, uint8_t* out, uint8_t n) override;
   void delay_ms(uint16_t ms) override;
 
+  // The prefetch: `n` (at most kPrefetchMax) bytes from `reg` of `addr7` on every
+  // data-ready, until disarm(). disarm() waits for a read on the wire to end.
+  static constexpr uint8_t kPrefetchMax = 14;
+  void arm(uint8_t addr7, uint8_t reg, uint8_t n);
+  // A second burst (at most kSecondMax bytes) that a prefetch can carry after the first,
+  // through a repeated START: the next prefetch to start does, once, after chain_next().
+  static constexpr uint8_t kSecondMax = 8;
+  void arm_second(uint8_t addr7, uint8_t reg, uint8_t n);
+  void chain_next();
+  void disarm();
+  // A prefetch that has ended (kOk, or how it failed, kTimeout when it outlived its budget:
+  // the bus was then recovered): true, with the bytes, the data-ready count and time that
+  // started it. The bytes stay valid until release(), which lets the next kick read.
+  // False while none has ended.
+  struct Prefetch {
+    BusResult result;
+    uint32_t drdy_count;
+    uint32_t drdy_t_us;
+    const uint8_t* bytes;
+    bool second;               // the second burst was read (or tried) with it
+    BusResult second_result;
+    const uint8_t* second_bytes;
+  };
+  bool collect(Prefetch* out);
+  void release();
+  // For the main loop's sleep (interrupts off): kNone, no prefetch under way; kBus, one is
+  // on the wire within its budget (sleep on); kMain, one has ended, waits for the bus, or
+  // is overdue (collect() takes it on).
+  enum class Wait : uint8_t { kNone, kBus, kMain };
+  Wait wait_state() const;
+
   uint16_t errors() const { return errors_; }
   uint16_t recoveries() const { return recoveries_; }
 
  private:
   BusResult transfer(uint8_t addr7, const uint8_t* tx, uint8_t ntx, uint8_t* rx, uint8_t nrx);
+  uint16_t budget_ticks(uint8_t nbytes) const;
+  void start_pending();
+  void abort_prefetch();
+  bool overdue() const;
   // Disables the TWI, clocks SCL nine times as a GPIO so a slave stuck mid-byte lets go of
   // SDA, sends a STOP by hand and re-enables the TWI (the usual I2C bus-clear sequence, as
   // in NXP UM10204 3.1.16).
@@ -32,6 +77,10 @@ class Twi final : public Bus {
   uint16_t errors_ = 0;
   uint16_t recoveries_ = 0;
 };
+
+// From the data-ready ISR (interrupts off): starts the armed prefetch, stamped with that
+// data-ready's count and time.
+void twi_prefetch_kick(uint32_t drdy_count, uint32_t drdy_t_us);
 
 }  // namespace hal
 }  // namespace fx

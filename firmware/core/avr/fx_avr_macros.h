@@ -1,0 +1,108 @@
+// Macros shared by the AVR assembly files (core/avr/*.S): the signed 16 x 16 multiplies
+// into 32-bit accumulators and the register save of a routine that uses them all.
+// avr-gcc ABI: r18-r27, r30, r31 and r0 free; r2-r17, r28, r29 saved by PUSH_ALL; r1 is
+// zero on return (the routines clear it).
+#pragma once
+#define ZERO r15                ; a register kept at 0 (r1 takes the products)
+
+; acc (bytes 1-3) += the cross terms xh yl + yh xl of a signed 16 x 16 product (bytes 1, 2
+; at a1, a2). mulsu leaves the sign of its 16-bit product in C: "sbc top, ZERO" extends it.
+.macro CROSS_ADD a1, a2, a3, xl, xh, yl, yh
+  mulsu \xh, \yl
+  sbc   \a3, ZERO
+  add   \a1, r0
+  adc   \a2, r1
+  adc   \a3, ZERO
+  mulsu \yh, \xl
+  sbc   \a3, ZERO
+  add   \a1, r0
+  adc   \a2, r1
+  adc   \a3, ZERO
+.endm
+
+; acc += x y, x = xh:xl and y = yh:yl signed 16 bit (x and y in r16-r23), acc 32 bit.
+; (The cross terms: CROSS_ADD.)
+.macro MACC a0, a1, a2, a3, xl, xh, yl, yh
+  muls  \xh, \yh
+  add   \a2, r0
+  adc   \a3, r1
+  mul   \xl, \yl
+  add   \a0, r0
+  adc   \a1, r1
+  adc   \a2, ZERO
+  adc   \a3, ZERO
+  CROSS_ADD \a1, \a2, \a3, \xl, \xh, \yl, \yh
+.endm
+
+; acc -= x y
+.macro MSCC a0, a1, a2, a3, xl, xh, yl, yh
+  muls  \xh, \yh
+  sub   \a2, r0
+  sbc   \a3, r1
+  mul   \xl, \yl
+  sub   \a0, r0
+  sbc   \a1, r1
+  sbc   \a2, ZERO
+  sbc   \a3, ZERO
+  mulsu \xh, \yl
+  adc   \a3, ZERO
+  sub   \a1, r0
+  sbc   \a2, r1
+  sbc   \a3, ZERO
+  mulsu \yh, \xl
+  adc   \a3, ZERO
+  sub   \a1, r0
+  sbc   \a2, r1
+  sbc   \a3, ZERO
+.endm
+
+; acc = x y (signed 16 x 16), a0 even.
+.macro MULSS a0, a1, a2, a3, xl, xh, yl, yh
+  muls  \xh, \yh
+  movw  \a2, r0
+  mul   \xl, \yl
+  movw  \a0, r0
+  CROSS_ADD \a1, \a2, \a3, \xl, \xh, \yl, \yh
+.endm
+
+.macro PUSH_ALL
+  push r2
+  push r3
+  push r4
+  push r5
+  push r6
+  push r7
+  push r8
+  push r9
+  push r10
+  push r11
+  push r12
+  push r13
+  push r14
+  push r15
+  push r16
+  push r17
+  push r28
+  push r29
+.endm
+
+.macro POP_ALL
+  pop r29
+  pop r28
+  pop r17
+  pop r16
+  pop r15
+  pop r14
+  pop r13
+  pop r12
+  pop r11
+  pop r10
+  pop r9
+  pop r8
+  pop r7
+  pop r6
+  pop r5
+  pop r4
+  pop r3
+  pop r2
+.endm
