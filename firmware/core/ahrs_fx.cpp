@@ -187,6 +187,10 @@ FX_AT(AhrsFx, flags, S_FLAGS);
 FX_AT(AhrsFx, accel_lo, S_ACCEL_LO);
 FX_AT(AhrsFx, accel_hi, S_ACCEL_HI);
 FX_AT(AhrsFx, zeta_on, S_ZETA_ON);
+FX_AT(AhrsFx, gyro_us_q16, S_GYRO_US);
+FX_AT(AhrsFx, beta_us_q16, S_BETA_US);
+FX_AT(AhrsFx, zeta_us_q16, S_ZETA_US);
+FX_AT(AhrsFx, dt_us, S_DT_US);
 static_assert(F_INIT == kAhrsInitialising && F_MAG_UNUSED == kAhrsMagUnused &&
                   F_ACCEL_REJ == kAhrsAccelRejected && F_UNALIGNED == kAhrsHeadingUnaligned &&
                   F_GYRO_SAT == kAhrsGyroSaturated && F_ACCEL_SAT == kAhrsAccelSaturated &&
@@ -317,21 +321,44 @@ __attribute__((noinline)) void integrate(AhrsFx* s, Work* k) {
 #endif
 
 // The per-dt constants, recomputed only when dt changes: p is kept in units of 2^-S rad,
-// S = 30 - sh chosen so that one gyro count is 0.5..1 unit (kdt in [2^15, 2^16)).
+// S = 30 - sh chosen so that one gyro count is 0.5..1 unit (kdt in [2^15, 2^16)). On a
+// real board dt alternates between two values (the MPU-9250's clock against the AVR's
+// microseconds), so this runs on most samples (on AVR as assembly, fx_avr_dt_changed,
+// ~200 cycles against ~520 for this C++): sh is the bit length of k0's high word (k0 <
+// 2^32, so sh <= 16).
+FX_INLINE uint32_t shr_u32(uint32_t x, uint8_t n) {
+  for (; n >= 8; n = static_cast<uint8_t>(n - 8)) x >>= 8;
+  for (; n; --n) x >>= 1;
+  return x;
+}
+FX_INLINE uint32_t shl_u32(uint32_t x, uint8_t n) {  // modulo 2^32
+  for (; n >= 8; n = static_cast<uint8_t>(n - 8)) x <<= 8;
+  for (; n; --n) x <<= 1;
+  return x;
+}
+
 __attribute__((noinline)) void dt_changed(AhrsFx* s, uint16_t dt) {
+#if defined(__AVR__)
+  fx_avr_dt_changed(s, dt);
+#else
   s->dt_us = dt;
-  uint32_t k0 = mulhi_u32_u16(s->gyro_us_q16, dt);  // rpc dt 2^45
-  uint8_t sh = 0;
-  for (; k0 >= 0x10000ul; k0 >>= 1) ++sh;
-  s->kdt = static_cast<uint16_t>(k0);                // rpc dt / 2 2^S 2^16
-  uint32_t bdt = mulhi_u32_u16(s->beta_us_q16, dt);  // beta dt 2^31
-  for (uint8_t i = sh; i < 16; ++i) bdt *= 2;         // 2^(31 + 16 - sh) = 2^(S + 17)
-  for (uint8_t i = 16; i < sh; ++i) bdt >>= 1;
-  s->bdt = bdt;
+  const uint32_t k0 = mulhi_u32_u16(s->gyro_us_q16, dt);  // rpc dt 2^45
+  uint8_t sh = 0;                                         // k0 >> sh < 2^16
+  uint16_t top = static_cast<uint16_t>(k0 >> 16);
+  if (top >= 0x100u) {
+    sh = 8;
+    top >>= 8;
+  }
+  for (; top; top >>= 1) ++sh;
+  s->kdt = static_cast<uint16_t>(shr_u32(k0, sh));         // rpc dt / 2 2^S 2^16
+  // beta dt 2^31 -> 2^(31 + 16 - sh) = 2^(S + 17)
+  s->bdt = shl_u32(mulhi_u32_u16(s->beta_us_q16, dt), static_cast<uint8_t>(16 - sh));
   s->zdt = mulhi_u32_u16(s->zeta_us_q16, dt);
-  s->out_shift = static_cast<int8_t>(15 - static_cast<int8_t>(sh));
-  s->out_round = s->out_shift > 0 ? (1L << (s->out_shift - 1)) : 0;
-  s->p_max = sh >= 15 ? static_cast<int16_t>(1 << (29 - sh)) : static_cast<int16_t>(32767);
+  const int8_t out_shift = static_cast<int8_t>(15 - static_cast<int8_t>(sh));
+  s->out_shift = out_shift;
+  s->out_round = out_shift > 0 ? static_cast<int32_t>(1u << (out_shift - 1)) : 0;
+  s->p_max = sh >= 15 ? static_cast<int16_t>(1u << (29 - sh)) : static_cast<int16_t>(32767);
+#endif
 }
 
 // The initial orientation from one sample: the shortest rotation taking the measured

@@ -1869,3 +1869,169 @@ fx_avr_fuse:
   POP_ALL
   ret
 .size fx_avr_fuse, .-fx_avr_fuse
+
+
+; r24-r27 = mulhi_u32_u16(r18-r21, r22:r23) (fx_math.cpp): floor(a b / 2^16), the bytes 2..5
+; of the 48-bit product. Clobbers r0, r30, r31; r1 = 0 on return.
+.type mulhi_uu, @function
+mulhi_uu:
+  clr   r30
+  mul   r18, r22                ; a0 b0: bytes 0, 1
+  mov   r31, r1
+  clr   r24
+  clr   r25
+  clr   r26
+  clr   r27
+  mul   r18, r23                ; a0 b1: bytes 1, 2
+  add   r31, r0
+  adc   r24, r1
+  mul   r19, r22                ; a1 b0
+  add   r31, r0
+  adc   r24, r1
+  adc   r25, r30
+  mul   r19, r23                ; a1 b1: bytes 2, 3
+  add   r24, r0
+  adc   r25, r1
+  adc   r26, r30
+  mul   r20, r22                ; a2 b0
+  add   r24, r0
+  adc   r25, r1
+  adc   r26, r30
+  mul   r20, r23                ; a2 b1: bytes 3, 4
+  add   r25, r0
+  adc   r26, r1
+  adc   r27, r30
+  mul   r21, r22                ; a3 b0
+  add   r25, r0
+  adc   r26, r1
+  adc   r27, r30
+  mul   r21, r23                ; a3 b1: bytes 4, 5
+  add   r26, r0
+  adc   r27, r1
+  clr   r1
+  ret
+.size mulhi_uu, .-mulhi_uu
+
+; r18-r21 = the uint32 at Y+off, then r24-r27 = mulhi_uu of it and dt (r22:r23)
+.macro MULHI_DT off
+  ldd   r18, Y+\off
+  ldd   r19, Y+\off+1
+  ldd   r20, Y+\off+2
+  ldd   r21, Y+\off+3
+  rcall mulhi_uu
+.endm
+; the uint32 r24-r27 to Y+off
+.macro ST32 off
+  std   Y+\off, r24
+  std   Y+\off+1, r25
+  std   Y+\off+2, r26
+  std   Y+\off+3, r27
+.endm
+
+; void fx_avr_dt_changed(AhrsFx* s, uint16_t dt): dt_changed (ahrs_fx.cpp)
+; Y = s + DT_BASE: the fields used are within ldd's 63 bytes
+#define DT_BASE 40
+.global fx_avr_dt_changed
+.type fx_avr_dt_changed, @function
+fx_avr_dt_changed:
+  push  r28
+  push  r29
+  movw  r28, r24
+  adiw  r28, DT_BASE
+  std   Y+S_DT_US-DT_BASE, r22
+  std   Y+S_DT_US-DT_BASE+1, r23
+  MULHI_DT S_GYRO_US-DT_BASE    ; k0 = rpc dt 2^45
+  clr   r20                     ; sh = the bit length of k0's high word
+  mov   r21, r27
+  tst   r21
+  breq  1f
+  ldi   r20, 8
+  rjmp  2f
+1:
+  mov   r21, r26
+2:
+  tst   r21
+  breq  3f
+  lsr   r21
+  inc   r20
+  rjmp  2b
+3:
+  ldi   r21, 15
+  sub   r21, r20
+  std   Y+S_OUT_SHIFT-DT_BASE, r21  ; out_shift = 15 - sh
+4:                              ; kdt = k0 >> sh, whole bytes first
+  cpi   r20, 8
+  brlo  5f
+  mov   r24, r25
+  mov   r25, r26
+  mov   r26, r27
+  subi  r20, 8
+  rjmp  4b
+5:
+  tst   r20
+  breq  6f
+  lsr   r26
+  ror   r25
+  ror   r24
+  dec   r20
+  rjmp  5b
+6:
+  std   Y+S_KDT-DT_BASE, r24
+  std   Y+S_KDT-DT_BASE+1, r25
+  MULHI_DT S_BETA_US-DT_BASE    ; bdt = (beta_us dt >> 16) << (16 - sh), mod 2^32
+  ldd   r20, Y+S_OUT_SHIFT-DT_BASE
+  inc   r20                     ; 16 - sh
+7:
+  cpi   r20, 8
+  brlo  8f
+  mov   r27, r26
+  mov   r26, r25
+  mov   r25, r24
+  clr   r24
+  subi  r20, 8
+  rjmp  7b
+8:
+  tst   r20
+  breq  9f
+  lsl   r24
+  rol   r25
+  rol   r26
+  rol   r27
+  dec   r20
+  rjmp  8b
+9:
+  ST32  S_BDT-DT_BASE
+  MULHI_DT S_ZETA_US-DT_BASE    ; zdt
+  ST32  S_ZDT-DT_BASE
+  ; out_round = out_shift > 0 ? 1 << (out_shift - 1) : 0; p_max = 32767, or for
+  ; out_shift 0, -1 (sh 15, 16) 1 << (29 - sh) = 0x4000, 0x2000
+  ldd   r20, Y+S_OUT_SHIFT-DT_BASE
+  clr   r24
+  clr   r25
+  movw  r26, r24
+  ldi   r22, 0xFF
+  ldi   r23, 0x7F
+  cpi   r20, 1
+  brge  11f
+  ldi   r22, 0x00
+  ldi   r23, 0x40
+  tst   r20
+  breq  12f
+  ldi   r23, 0x20
+  rjmp  12f
+11:
+  ldi   r24, 1
+10:
+  dec   r20
+  breq  12f
+  lsl   r24
+  rol   r25
+  rjmp  10b
+12:
+  ST32  S_OUT_ROUND-DT_BASE
+  std   Y+S_P_MAX-DT_BASE, r22
+  std   Y+S_P_MAX-DT_BASE+1, r23
+  pop   r29
+  pop   r28
+  ret
+.size fx_avr_dt_changed, .-fx_avr_dt_changed

@@ -9,9 +9,13 @@
 #define S_GRESID 28      // int16_t gyro_resid_q16[3]
 #define S_PRESID 34      // int16_t p_resid[4]
 #define S_FLAGS 42       // uint8_t flags
+#define S_GYRO_US 43     // uint32_t gyro_us_q16
+#define S_BETA_US 47     // uint32_t beta_us_q16
+#define S_ZETA_US 51     // uint32_t zeta_us_q16
 #define S_ACCEL_LO 55    // uint32_t accel_lo
 #define S_ACCEL_HI 59    // uint32_t accel_hi
 #define S_ZETA_ON 67     // bool zeta_on
+#define S_DT_US 68       // uint16_t dt_us
 #define S_KDT 70         // uint16_t kdt
 #define S_BDT 72         // uint32_t bdt
 #define S_ZDT 76         // uint32_t zdt
@@ -71,5 +75,7 @@ uint8_t fx_avr_unit3(const int16_t in[3], uint8_t negate, int16_t out[3]);
 // (normalize_n, unit_from_normalized); the bias update with zeta on, increment and
 // integrate. Returns the new flags, with FUSE_SLOW when normalize_q must finish |q| = 1.
 uint8_t fx_avr_fuse(void* s, void* k, const void* raw, uint8_t flags);
+// dt_changed(s, dt): the per-dt constants
+void fx_avr_dt_changed(void* s, uint16_t dt);
 }
 #endif
