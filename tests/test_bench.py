@@ -18,7 +18,9 @@ def test_bench_uno_json(emulator):
             assert 0 < c["min"] <= c["median"] <= c["max"]
     assert r["float_cycles"]["update9"]["median"] > r["cycles"]["update9"]["median"]
     assert 0 < r["flash_bytes"] <= 32256 and 0 < r["ram_bytes"] < 2048
-    assert r["max_rate_hz"] in (100, 125, 200, 250, 500, 1000)
+    # (a loose bound: the reads run in the background, firmware/README.md; 1 kHz measured)
+    assert r["max_rate_hz"] in (500, 1000)
+    assert all(t["dropped"] == 0 for t in r["rate_trials"] if t["sustained"])
     t100 = r["rate_trials"][0]
     assert t100["rate_hz"] == 100 and t100["sustained"] and t100["settings_via"]
     # the filter really runs (a rejected accelerometer would make updates ~500 cycles)
