@@ -484,14 +484,13 @@ void App::run() {
     }
 
     busy_us_ += hal::micros() - wake_us;
-    // Sleep until there is work: a sample's bytes (or a read past its time budget), a
-    // received byte, or a timer overflow (at most 33 ms away: the timeouts and STATUS
-    // above). Other interrupts (a sample's bus bytes, the data-ready that starts its read,
-    // the UART sending) only put the CPU back to sleep.
+    // Sleep until there is work: a sample's bytes, a received byte, or a timer overflow
+    // (at most 33 ms away: the timeouts, a read past its budget, STATUS). Other interrupts
+    // (a sample's bus bytes, the data-ready that starts its read, the UART sending) only
+    // put the CPU back to sleep. The check runs with interrupts off: three one-byte loads.
     const uint8_t ovf = hal::overflows8();
     cli();
-    while (twi_.wait_state() != hal::Twi::Wait::kMain && !hal::uart_rx_available() &&
-           hal::overflows8() == ovf) {
+    while (!twi_.main_due() && !hal::uart_rx_available() && hal::overflows8() == ovf) {
       sleep_enable();
       sei();
       sleep_cpu();

@@ -52,8 +52,8 @@ void Telemetry::text_sample(const int32_t* ypr_deg_q16, const Mpu9250Sample* s,
 void Telemetry::attitude(uint32_t t_us, const int32_t q_q30[4], const int32_t ypr_deg_q16[3],
                          uint8_t flags) {
   FrameBuilder& f = begin(kMsgAttitude, t_us);
-  for (uint8_t i = 0; i < 4; ++i) f.i32(q_q30[i]);
-  for (uint8_t i = 0; i < 3; ++i) f.i32(ypr_deg_q16[i]);
+  f.i32s(q_q30, 4);
+  f.i32s(ypr_deg_q16, 3);
   f.u8(flags);
   send();
 }
@@ -61,9 +61,13 @@ void Telemetry::attitude(uint32_t t_us, const int32_t q_q30[4], const int32_t yp
 void Telemetry::raw(uint32_t t_us, const Mpu9250Sample& s, const Ak8963Sample& m,
                     uint8_t mag_flags) {
   FrameBuilder& f = begin(kMsgRaw, t_us);
-  for (uint8_t i = 0; i < 3; ++i) f.i16(s.accel[i]);
-  for (uint8_t i = 0; i < 3; ++i) f.i16(s.gyro[i]);
-  for (uint8_t i = 0; i < 3; ++i) f.i16((mag_flags & kMagAbsent) ? 0 : m.field[i]);
+  f.i16s(s.accel, 3);
+  f.i16s(s.gyro, 3);
+  if (mag_flags & kMagAbsent) {
+    for (uint8_t i = 0; i < 3; ++i) f.u16(0);
+  } else {
+    f.i16s(m.field, 3);
+  }
   f.i16(s.temp);
   f.u8(mag_flags);
   send();

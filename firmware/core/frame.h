@@ -31,6 +31,9 @@ class FrameBuilder {
   void u32(uint32_t v);
   void i16(int16_t v) { u16(static_cast<uint16_t>(v)); }
   void i32(int32_t v) { u32(static_cast<uint32_t>(v)); }
+  // n values, little-endian, with one bounds check
+  void i16s(const int16_t* v, uint8_t n);
+  void i32s(const int32_t* v, uint8_t n);
   void bytes(const uint8_t* p, size_t n);
   // Appends the CRC, COBS-encodes into `wire` (kMaxWire bytes) and terminates with 0x00.
   // Returns the wire length. The builder must be begun again afterwards.

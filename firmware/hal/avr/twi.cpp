@@ -69,6 +69,9 @@ struct Prefetch {
 constexpr uint8_t kNone = 0xFF;
 Prefetch g_pf;
 volatile bool g_blocking = false;  // a blocking transfer owns the bus
+// Set by the interrupts when the main loop has something to collect or start (main_due()),
+// cleared by collect() before it looks.
+volatile bool g_main_due = false;
 
 constexpr uint8_t kRun = _BV(TWINT) | _BV(TWEN) | _BV(TWIE);
 
@@ -106,6 +109,7 @@ void slot_ended(fx::BusResult r) {
   }
   s.state = kEnded;
   g_pf.run = kNone;
+  g_main_due = true;
 }
 
 inline void finish(fx::BusResult r, bool stop) {
@@ -284,6 +288,7 @@ void Twi::start_pending() {
     if (static_cast<uint16_t>(ticks() - t0) > 400) {  // 200 us: the STOP is stuck
       g_pf.slot[i].result = BusResult::kTimeout;
       g_pf.slot[i].state = kEnded;
+      g_main_due = true;
       return;
     }
   }
@@ -332,10 +337,12 @@ void Twi::disarm() {
   while (g_pf.run != kNone) {
     if (overdue()) abort_prefetch();
   }
+  g_main_due = false;  // nothing is collected until arm(): the main loop may sleep
 }
 
 bool Twi::collect(Prefetch* out) {
   cli();
+  g_main_due = false;
   if (!g_blocking && g_pf.run == kNone) start_pending();  // its kick found a STOP on the wire
   sei();
   if (overdue()) abort_prefetch();
@@ -360,15 +367,12 @@ void Twi::release() {
   if (s.state == kEnded) {
     s.state = kFree;
     g_pf.take ^= 1;
+    if (g_pf.slot[g_pf.take].state == kEnded) g_main_due = true;  // the next waits too
   }
   sei();
 }
 
-Twi::Wait Twi::wait_state() const {
-  if (g_pf.slot[g_pf.take].state == kEnded || overdue()) return Wait::kMain;
-  if (pending_slot() != kNone && !g_blocking) return Wait::kMain;
-  return g_pf.run != kNone ? Wait::kBus : Wait::kNone;
-}
+bool Twi::main_due() const { return g_main_due; }
 
 void twi_prefetch_kick(uint32_t drdy_count, uint32_t drdy_t_us) {
   if (!g_pf.armed) return;
@@ -381,7 +385,9 @@ void twi_prefetch_kick(uint32_t drdy_count, uint32_t drdy_t_us) {
   s.state = kPending;
   const uint8_t i = g_pf.kick;
   g_pf.kick ^= 1;
-  if (!g_blocking) start_slot(i);  // else the blocking transfer starts it when it ends
+  // else the blocking transfer starts it when it ends; a STOP still on the wire leaves it
+  // to the main loop
+  if (!g_blocking && !start_slot(i)) g_main_due = true;
 }
 
 void Twi::recover() {

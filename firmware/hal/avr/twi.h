@@ -52,11 +52,11 @@ class Twi final : public Bus {
   };
   bool collect(Prefetch* out);
   void release();
-  // For the main loop's sleep (interrupts off): kNone, no prefetch under way; kBus, one is
-  // on the wire within its budget (sleep on); kMain, one has ended, waits for the bus, or
-  // is overdue (collect() takes it on).
-  enum class Wait : uint8_t { kNone, kBus, kMain };
-  Wait wait_state() const;
+  // For the main loop's sleep check, which runs with interrupts off and so must be short
+  // (it holds the next data-ready's timestamp back): a read has ended and waits for
+  // collect(), or a kick needs the main loop to start its read. A read past its budget
+  // is found by collect() after the next timer overflow wakes the loop.
+  bool main_due() const;
 
   uint16_t errors() const { return errors_; }
   uint16_t recoveries() const { return recoveries_; }
