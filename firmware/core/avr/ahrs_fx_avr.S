@@ -949,15 +949,7 @@ radial_sub:
 ; r2-r5 = row . m, Z = row (advanced by 6), m in r16-r21
 .type row3_sub, @function
 row3_sub:
-  ld    r22, Z+
-  ld    r23, Z+
-  MULSS r2, r3, r4, r5, r16, r17, r22, r23
-  ld    r22, Z+
-  ld    r23, Z+
-  MACC  r2, r3, r4, r5, r18, r19, r22, r23
-  ld    r22, Z+
-  ld    r23, Z+
-  MACC  r2, r3, r4, r5, r20, r21, r22, r23
+  DOT3_AT Z, r2, r3, r4, r5
   movw  r24, r2
   movw  r26, r4
   rjmp  q15_of

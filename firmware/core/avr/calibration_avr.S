@@ -30,15 +30,7 @@
 ; r24:r25 = sat16((8192 + row . v) >> 14), row at X (advanced by 6), v in r16-r21 (mul_q14)
 .type q14_row, @function
 q14_row:
-  ld    r22, X+
-  ld    r23, X+
-  MULSS r2, r3, r4, r5, r16, r17, r22, r23
-  ld    r22, X+
-  ld    r23, X+
-  MACC  r2, r3, r4, r5, r18, r19, r22, r23
-  ld    r22, X+
-  ld    r23, X+
-  MACC  r2, r3, r4, r5, r20, r21, r22, r23
+  DOT3_AT X, r2, r3, r4, r5
   ldi   r24, 0x20               ; + 8192
   add   r3, r24
   adc   r4, ZERO
@@ -107,15 +99,7 @@ gyro_row:
 3:
   movw  r2, r26                 ; (X is needed for the row)
   movw  r26, r12
-  ld    r22, X+
-  ld    r23, X+
-  MULSS r6, r7, r8, r9, r16, r17, r22, r23
-  ld    r22, X+
-  ld    r23, X+
-  MACC  r6, r7, r8, r9, r18, r19, r22, r23
-  ld    r22, X+
-  ld    r23, X+
-  MACC  r6, r7, r8, r9, r20, r21, r22, r23
+  DOT3_AT X, r6, r7, r8, r9
   movw  r12, r26
   movw  r26, r2
   ldi   r25, 0x80               ; hi16(32768 + Gs accel) = r9:r8

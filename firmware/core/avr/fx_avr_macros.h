@@ -65,6 +65,20 @@
   CROSS_ADD \a1, \a2, \a3, \xl, \xh, \yl, \yh
 .endm
 
+; acc = the three int16 at ptr (X or Z, advanced by 6) . (r16:r17, r18:r19, r20:r21);
+; a0 even; clobbers r22, r23
+.macro DOT3_AT ptr, a0, a1, a2, a3
+  ld    r22, \ptr+
+  ld    r23, \ptr+
+  MULSS \a0, \a1, \a2, \a3, r16, r17, r22, r23
+  ld    r22, \ptr+
+  ld    r23, \ptr+
+  MACC  \a0, \a1, \a2, \a3, r18, r19, r22, r23
+  ld    r22, \ptr+
+  ld    r23, \ptr+
+  MACC  \a0, \a1, \a2, \a3, r20, r21, r22, r23
+.endm
+
 .macro PUSH_ALL
   push r2
   push r3
