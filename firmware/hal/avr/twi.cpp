@@ -23,10 +23,13 @@ struct Transfer {
 };
 extern "C" {
 Transfer fx_twi_xfer;
-// TWI_vect (twi_isr.S) handles received data bytes and jumps here for every other status.
+// TWI_vect (twi_isr.S) moves a transfer on and jumps here for the statuses that end it.
 void fx_twi_isr_slow() __attribute__((signal, used, externally_visible));
 }
-static_assert(__builtin_offsetof(Transfer, rx) == TWI_X_RX &&
+static_assert(__builtin_offsetof(Transfer, sla) == TWI_X_SLA &&
+                  __builtin_offsetof(Transfer, tx) == TWI_X_TX &&
+                  __builtin_offsetof(Transfer, ntx) == TWI_X_NTX &&
+                  __builtin_offsetof(Transfer, rx) == TWI_X_RX &&
                   __builtin_offsetof(Transfer, nrx) == TWI_X_NRX &&
                   __builtin_offsetof(Transfer, index) == TWI_X_INDEX,
               "the offsets of hal/avr/twi_isr.h");
@@ -157,30 +160,18 @@ uint8_t pending_slot() {
 
 }  // namespace
 
+// The statuses that end a transfer; TWI_vect (twi_isr.S) moves it on through the others:
+// START / repeated START (SLA+R/W), SLA+W and register bytes acknowledged (the next byte,
+// or a repeated START to read), SLA+R acknowledged, data bytes received and acknowledged.
 // Master transmitter then master receiver, ATmega328P datasheet 22.6-22.7 (status codes
 // Tables 22-3 and 22-4; the same on the ATmega2560, chapter 24).
 // (An interrupt handler by another name: jumped to, ending in reti.)
 #pragma GCC diagnostic ignored "-Wmisspelled-isr"
 void fx_twi_isr_slow() {
   switch (TW_STATUS) {
-    case TW_START:
-    case TW_REP_START:
-      // SLA+W first; after the register byte(s) the repeated START turns to SLA+R.
-      TWDR = g_xfer.sla;
-      TWCR = kRun;
-      break;
     case TW_MT_SLA_ACK:
-    case TW_MT_DATA_ACK:
-      if (g_xfer.index < g_xfer.ntx) {
-        TWDR = g_xfer.tx[g_xfer.index++];
-        TWCR = kRun;
-      } else if (g_xfer.nrx > 0) {
-        g_xfer.sla |= TW_READ;
-        g_xfer.index = 0;
-        TWCR = kRun | _BV(TWSTA);
-      } else {
-        finish(fx::BusResult::kOk, true);
-      }
+    case TW_MT_DATA_ACK:  // a write's last byte (TWI_vect sends the others)
+      finish(fx::BusResult::kOk, true);
       break;
     case TW_MT_SLA_NACK:
     case TW_MR_SLA_NACK:
@@ -189,15 +180,7 @@ void fx_twi_isr_slow() {
     case TW_MT_DATA_NACK:
       finish(fx::BusResult::kNackData, true);
       break;
-    case TW_MR_SLA_ACK:
-      // ACK every byte but the last, so the slave releases SDA for the STOP.
-      TWCR = (g_xfer.nrx > 1) ? (kRun | _BV(TWEA)) : kRun;
-      break;
-    case TW_MR_DATA_ACK:
-      g_xfer.rx[g_xfer.index++] = TWDR;
-      TWCR = (g_xfer.index + 1 < g_xfer.nrx) ? (kRun | _BV(TWEA)) : kRun;
-      break;
-    case TW_MR_DATA_NACK:
+    case TW_MR_DATA_NACK:  // the last byte, not acknowledged, so the slave lets go of SDA
       g_xfer.rx[g_xfer.index++] = TWDR;
       finish(fx::BusResult::kOk, true);
       break;

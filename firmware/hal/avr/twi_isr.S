@@ -1,18 +1,18 @@
-; The TWI interrupt. Its one frequent event, a data byte received and acknowledged
-; (status 0x50, TW_MR_DATA_ACK: all but the last byte of a burst read), is handled here
-; with five registers saved; every other status goes on to fx_twi_isr_slow (twi.cpp), the
-; C state machine, with the registers and SREG as they were at the interrupt. Per byte
-; this is about 60 cycles against about 120 for the C handler's prologue, switch and
-; epilogue, and a 14-byte burst has 13 such bytes.
-;
-;   rx[index++] = TWDR;
-;   TWCR = index + 1 < nrx ? TWINT | TWEN | TWIE | TWEA : TWINT | TWEN | TWIE;
+; The TWI interrupt (ATmega328P datasheet 22.6-22.7, status codes Tables 22-3 and 22-4; the
+; same on the ATmega2560, chapter 24). The states of a transfer that only move it on are
+; handled here with at most five registers saved: START and repeated START (send SLA+R/W),
+; SLA+W or a data byte acknowledged (send the next register byte, or turn to reading with a
+; repeated START), SLA+R acknowledged (ACK all but the last byte), a data byte received
+; and acknowledged (store it). Every other status (the last byte, NACKs, errors, the end
+; of a write) goes on to fx_twi_isr_slow (twi.cpp), the C state machine that ends a
+; transfer, with the registers and SREG as they were at the interrupt. So a 14-byte burst
+; read costs one C interrupt instead of nineteen (~45-60 cycles each here, ~130 in C).
 
 #include <avr/io.h>
 #include "hal/avr/twi_isr.h"
 
-#define TW_MR_DATA_ACK 0x50
 #define RUN (_BV(TWINT) | _BV(TWEN) | _BV(TWIE))
+#define X fx_twi_xfer
 
 .global TWI_vect
 .type TWI_vect, @function
@@ -22,29 +22,46 @@ TWI_vect:
   push  r24
   lds   r24, _SFR_MEM_ADDR(TWSR)
   andi  r24, 0xF8
-  cpi   r24, TW_MR_DATA_ACK
-  brne  .Lslow
+  cpi   r24, 0x50               ; TW_MR_DATA_ACK
+  breq  .Ldata
+  cpi   r24, 0x08               ; TW_START
+  breq  .Lsla
+  cpi   r24, 0x10               ; TW_REP_START
+  breq  .Lsla
+  cpi   r24, 0x18               ; TW_MT_SLA_ACK
+  breq  .Ltx
+  cpi   r24, 0x28               ; TW_MT_DATA_ACK
+  breq  .Ltx
+  cpi   r24, 0x40               ; TW_MR_SLA_ACK
+  breq  .Lmr_sla
+.Lslow:
+  pop   r24
+  out   _SFR_IO_ADDR(SREG), r24
+  pop   r24
+  jmp   fx_twi_isr_slow
+
+.Ldata:                         ; rx[index++] = TWDR; NACK the next byte if it is the last
   push  r25
   push  r30
   push  r31
-  lds   r30, fx_twi_xfer + TWI_X_RX
-  lds   r31, fx_twi_xfer + TWI_X_RX + 1
-  lds   r24, fx_twi_xfer + TWI_X_INDEX
+  lds   r30, X + TWI_X_RX
+  lds   r31, X + TWI_X_RX + 1
+  lds   r24, X + TWI_X_INDEX
   add   r30, r24
-  brcc  1f
-  inc   r31                     ; (r1 need not be 0 here: no adc with it)
-1:
+  brcc  4f
+  inc   r31
+4:
   lds   r25, _SFR_MEM_ADDR(TWDR)
   st    Z, r25
   inc   r24
-  sts   fx_twi_xfer + TWI_X_INDEX, r24
+  sts   X + TWI_X_INDEX, r24
   inc   r24                     ; index + 1
-  lds   r25, fx_twi_xfer + TWI_X_NRX
+  lds   r25, X + TWI_X_NRX
   cp    r24, r25
-  ldi   r24, RUN | _BV(TWEA)    ; (ldi leaves the flags alone)
-  brlo  2f
-  ldi   r24, RUN                ; the next byte is the last: NACK it
-2:
+  ldi   r24, RUN | _BV(TWEA)
+  brlo  .Lset3
+  ldi   r24, RUN
+.Lset3:
   sts   _SFR_MEM_ADDR(TWCR), r24
   pop   r31
   pop   r30
@@ -53,9 +70,60 @@ TWI_vect:
   out   _SFR_IO_ADDR(SREG), r24
   pop   r24
   reti
-.Lslow:
+.Lsla:                          ; SLA+W first; after the register byte(s) SLA+R
+  lds   r24, X + TWI_X_SLA
+  sts   _SFR_MEM_ADDR(TWDR), r24
+  ldi   r24, RUN
+  rjmp  .Lset
+
+.Lmr_sla:                       ; ACK every byte but the last, so the slave lets go of SDA
+  lds   r24, X + TWI_X_NRX
+  cpi   r24, 2
+  ldi   r24, RUN | _BV(TWEA)    ; (ldi leaves the flags alone)
+  brsh  .Lset
+  ldi   r24, RUN
+.Lset:
+  sts   _SFR_MEM_ADDR(TWCR), r24
   pop   r24
   out   _SFR_IO_ADDR(SREG), r24
   pop   r24
-  jmp   fx_twi_isr_slow
+  reti
+
+.Ltx:                           ; the next register byte, or the turn to reading
+  push  r25
+  push  r30
+  push  r31
+  lds   r24, X + TWI_X_INDEX
+  lds   r25, X + TWI_X_NTX
+  cp    r24, r25
+  brsh  1f
+  lds   r30, X + TWI_X_TX
+  lds   r31, X + TWI_X_TX + 1
+  add   r30, r24
+  brcc  2f
+  inc   r31                     ; (r1 need not be 0 here: no adc with it)
+2:
+  ld    r25, Z
+  sts   _SFR_MEM_ADDR(TWDR), r25
+  inc   r24
+  sts   X + TWI_X_INDEX, r24
+  ldi   r24, RUN
+  rjmp  .Lset3
+1:
+  lds   r24, X + TWI_X_NRX
+  tst   r24
+  breq  3f                      ; a write has ended: the C finishes it
+  lds   r24, X + TWI_X_SLA
+  ori   r24, 1                  ; TW_READ
+  sts   X + TWI_X_SLA, r24
+  ldi   r24, 0
+  sts   X + TWI_X_INDEX, r24
+  ldi   r24, RUN | _BV(TWSTA)   ; repeated START
+  rjmp  .Lset3
+3:
+  pop   r31
+  pop   r30
+  pop   r25
+  rjmp  .Lslow
+
 .size TWI_vect, .-TWI_vect
