@@ -361,8 +361,12 @@ void twi_prefetch_kick(uint32_t drdy_count, uint32_t drdy_t_us) {
   if (!g_pf.armed) return;
   Slot& s = g_pf.slot[g_pf.kick];
   // Both slots wait to be collected, or the bus is late: this sample is lost, and the main
-  // loop counts it from the gap in the data-ready counts.
-  if (s.state != kFree || g_pf.run != kNone || pending_slot() != kNone) return;
+  // loop counts it from the gap in the data-ready counts. A read still on the wire a whole
+  // period later may be stuck: the main loop looks at its budget now.
+  if (s.state != kFree || g_pf.run != kNone || pending_slot() != kNone) {
+    if (g_pf.run != kNone) g_main_due = true;
+    return;
+  }
   s.drdy_count = drdy_count;
   s.drdy_t_us = drdy_t_us;
   s.state = kPending;

@@ -54,8 +54,9 @@ class Twi final : public Bus {
   void release();
   // For the main loop's sleep check, which runs with interrupts off and so must be short
   // (it holds the next data-ready's timestamp back): a read has ended and waits for
-  // collect(), or a kick needs the main loop to start its read. A read past its budget
-  // is found by collect() after the next timer overflow wakes the loop.
+  // collect(), a kick needs the main loop to start its read, or a read was still on the
+  // wire at the next data-ready (collect() then checks its budget; without data-ready,
+  // the next timer overflow wakes the loop for that).
   bool main_due() const;
 
   uint16_t errors() const { return errors_; }
