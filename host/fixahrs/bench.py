@@ -9,10 +9,10 @@
 - rate_trial() / max_rate(): the real firmware on the emulator, moving through a scenario
   (default `aerobatic`, the default sensor errors, 9-DOF: a level, noise-free board lets
   the filter's correction vanish and costs a few hundred cycles) at increasing `set rate`
-  values,
-  given as the board gets them at boot, from its EEPROM (settings_image.py, as replay.py
-  does; `set rate` on --uart-in while the board runs is the fallback: see the note in
-  docs/host.md, a reconfiguration leaves the firmware's filter rejecting the accelerometer),
+  values, given as the board gets them at boot, from its EEPROM (settings_image.py, as
+  replay.py does, so every sample of the trial runs at the rate under test; without an
+  emulator that takes --eeprom, the image goes into the ELF, and without avr-objcopy the
+  commands go on --uart-in),
   with RAW frames off and ATTITUDE at up to 200 Hz, so the UART is not the limit: a rate
   is sustained when the board counts no dropped data-ready (STATUS.dropped == 0) and the
   median sample (probe 11: from the sample's bytes in memory, read in the background since
