@@ -10,7 +10,7 @@
 #include "twi_isr.h"
 
 // The transfer the ISR is working on. `done` is set by the ISR when it ends. (twi_isr.S
-// reads rx, nrx and index too, hence C linkage.)
+// works on it too, hence C linkage.)
 struct Transfer {
   uint8_t sla;  // 7-bit address << 1
   const uint8_t* tx;
@@ -53,7 +53,7 @@ struct Slot {
   uint8_t bytes[fx::hal::Twi::kPrefetchMax];
   uint8_t bytes_2[fx::hal::Twi::kSecondMax];
 };
-struct Prefetch {
+struct Prefetcher {
   volatile bool armed;
   uint8_t sla7, reg, n;       // the first burst
   uint8_t sla7_2, reg_2, n_2; // the second
@@ -70,7 +70,7 @@ struct Prefetch {
   Slot slot[2];
 };
 constexpr uint8_t kNone = 0xFF;
-Prefetch g_pf;
+Prefetcher g_pf;
 volatile bool g_blocking = false;  // a blocking transfer owns the bus
 // Set by the interrupts when the main loop has something to collect or start (main_due()),
 // cleared by collect() before it looks.
