@@ -202,22 +202,10 @@ integrate_body:
   ldd   r20, Z+S_OUT_SHIFT-63
   tst   r20
   brpl  1f
-  lsl   r2
-  rol   r3
-  rol   r4
-  rol   r5
-  lsl   r6
-  rol   r7
-  rol   r8
-  rol   r9
-  lsl   r10
-  rol   r11
-  rol   r12
-  rol   r13
-  lsl   r22
-  rol   r23
-  rol   r24
-  rol   r25
+  SHL32 r2, r3, r4, r5
+  SHL32 r6, r7, r8, r9
+  SHL32 r10, r11, r12, r13
+  SHL32 r22, r23, r24, r25
   rjmp  4f
 1:
   ldd   r16, Z+S_OUT_ROUND-63+0
@@ -287,18 +275,9 @@ integrate_body:
   rjmp  .Lret
 .Lsmall:
   ; e31 = 8 e in r2-r5
-  lsl   r2
-  rol   r3
-  rol   r4
-  rol   r5
-  lsl   r2
-  rol   r3
-  rol   r4
-  rol   r5
-  lsl   r2
-  rol   r3
-  rol   r4
-  rol   r5
+  SHL32 r2, r3, r4, r5
+  SHL32 r2, r3, r4, r5
+  SHL32 r2, r3, r4, r5
   ; e16 = hi16(2 e31 + 0x8000) in r16:r17
   movw  r16, r4
   mov   r26, r3
@@ -379,10 +358,7 @@ integrate_body:
 ; v first (twice(): the caller's v fits). Clobbers r26, r27.
 .type q15_of_2x, @function
 q15_of_2x:
-  lsl   r24
-  rol   r25
-  rol   r26
-  rol   r27
+  SHL32 r24, r25, r26, r27
 .size q15_of_2x, .-q15_of_2x
 .type q15_of, @function
 q15_of:
@@ -435,10 +411,7 @@ q15_of:
 .endm
 ; r24-r27 = 2^30 - 2 (r24-r27), then entry i
 .macro DIAG i
-  lsl   r24
-  rol   r25
-  rol   r26
-  rol   r27
+  SHL32 r24, r25, r26, r27
   com   r24
   com   r25
   com   r26
@@ -692,14 +665,8 @@ unit_tail:
   cpi   r24, 0x40
   brsh  2f
   set                           ; below 2^30: k = 1, sum << 2
-  lsl   r2
-  rol   r3
-  rol   r4
-  rol   r5
-  lsl   r2
-  rol   r3
-  rol   r4
-  rol   r5
+  SHL32 r2, r3, r4, r5
+  SHL32 r2, r3, r4, r5
 2:
   movw  r24, r4                 ; round_hi16(sum)
   sbrs  r3, 7
@@ -985,14 +952,8 @@ sqrt_sub:
   mov   r24, r5                 ; n < 2^30: two bits (k += 1)
   cpi   r24, 0x40
   brsh  4f
-  lsl   r2
-  rol   r3
-  rol   r4
-  rol   r5
-  lsl   r2
-  rol   r3
-  rol   r4
-  rol   r5
+  SHL32 r2, r3, r4, r5
+  SHL32 r2, r3, r4, r5
   inc   r14
   rjmp  3b
 4:
@@ -1514,10 +1475,7 @@ direction_body:
   ldi   r18, 0
   ldi   r19, 0xE0
 2:
-  lsl   r16
-  rol   r17
-  rol   r18
-  rol   r19
+  SHL32 r16, r17, r18, r19
   lsl   r16
   rol   r17
   rol   r18
@@ -1985,10 +1943,7 @@ fx_avr_dt_changed:
 8:
   tst   r20
   breq  9f
-  lsl   r24
-  rol   r25
-  rol   r26
-  rol   r27
+  SHL32 r24, r25, r26, r27
   dec   r20
   rjmp  8b
 9:

@@ -79,6 +79,14 @@
   MACC  \a0, \a1, \a2, \a3, r20, r21, r22, r23
 .endm
 
+; a0-a3 <<= 1
+.macro SHL32 a0, a1, a2, a3
+  lsl   \a0
+  rol   \a1
+  rol   \a2
+  rol   \a3
+.endm
+
 .macro PUSH_ALL
   push r2
   push r3
