@@ -645,15 +645,20 @@ def test_a_capture_replays_bit_for_bit(sim_run, board, tmp_path, emulator):
     assert report["dropped"] == 0 and report["raw_mismatches"] == 0
     assert report["capture_mismatches"] == 0, report["capture_mismatches_by_field"]
     # The board's timestamps: the same dt in every row, or nearly (one might be late by a
-    # microsecond or two where another interrupt was running at data-ready, not in the same
-    # rows on every run; measured: none). Until the main loop's sleep check stopped calling a
+    # microsecond where the CPU was awake, or another interrupt running, at data-ready, not
+    # in the same rows on every run; measured: none, or one sample 1 us late). Until the main loop's sleep check stopped calling a
     # function with a stack frame under cli, that held data-ready back by up to 9 us.
     assert report["capture_dt_mismatches"] <= 0.01 * report["rows"]
     assert report["capture_dt_max_diff_us"] <= 3
     if report["attitude_samples"]:
-        # bit for bit for as long as the filter had the same inputs
+        # bit for bit for as long as the filter had the same inputs: every ATTITUDE frame of
+        # the capture up to the first row whose dt differs (a timestamp a microsecond late
+        # where the CPU happened to be awake at data-ready, in one run and not the other),
+        # and more than half of them when no dt differs
         assert report["capture_attitude_mismatches"] == 0
-        assert report["capture_attitude_compared"] >= 0.5 * report["attitude_samples"]
+        assert report["capture_attitude_compared"] >= report["capture_attitude_comparable"] - 2
+        if report["capture_dt_mismatches"] == 0:
+            assert report["capture_attitude_compared"] >= 0.5 * report["attitude_samples"]
     # Cut mid-stream: no CONFIG, so the ranges are given; the board starts from a lead.
     data = capture.read_bytes()
     cut = tmp_path / "cut.bin"

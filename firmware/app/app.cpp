@@ -27,6 +27,10 @@ constexpr uint32_t kDrdyTimeoutMinUs = 100000;
 constexpr uint8_t kProbeUpdate = 10;
 constexpr uint8_t kProbeSample = 11;
 constexpr uint32_t kTwiHz = 400000;         // MPU-9250 fast mode (PS 7.3)
+// A command line runs only while the transmit buffer has room for its reply and one
+// sample's RAW and ATTITUDE frames: a burst of commands waits instead of crowding
+// telemetry out of the line.
+constexpr uint16_t kReplyRoom = kMaxWire + 72;
 }  // namespace
 
 App::App() : mpu_(twi_, mpu9250::kAddressAd0Low), ak_(twi_) {}
@@ -409,6 +413,23 @@ void App::refuse_line(const char* why_P) {
 
 void App::poll_commands() {
   for (;;) {
+    if (line_pending_) {
+      // The reply waits for room (kReplyRoom); the bytes after the line wait in the
+      // receive buffer, but for the carriage returns a host paces itself with.
+      hal::uart_rx_skip('\r');
+      if (hal::uart_tx_free() < kReplyRoom) return;
+      line_pending_ = false;
+      if (line_broken_) {
+        refuse_line(PSTR("input lost (receive buffer full)"));
+      } else if (line_overflow_) {
+        refuse_line(PSTR("line too long"));
+      } else if (line_len_ > 0) {
+        execute();
+      }
+      line_len_ = 0;
+      line_overflow_ = false;
+      line_broken_ = false;
+    }
     // Bytes lost to a full receive buffer break the line they fell in: it must not run as
     // some other, shorter command.
     const uint16_t overflows = hal::uart_rx_overflows();
@@ -420,16 +441,7 @@ void App::poll_commands() {
     if (c < 0) return;
     if (c == '\r') continue;
     if (c == '\n') {
-      if (line_broken_) {
-        refuse_line(PSTR("input lost (receive buffer full)"));
-      } else if (line_overflow_) {
-        refuse_line(PSTR("line too long"));
-      } else if (line_len_ > 0) {
-        execute();
-      }
-      line_len_ = 0;
-      line_overflow_ = false;
-      line_broken_ = false;
+      line_pending_ = true;
       continue;
     }
     if (line_len_ < kMaxCommandLine) {
@@ -484,13 +496,16 @@ void App::run() {
     }
 
     busy_us_ += hal::micros() - wake_us;
-    // Sleep until there is work: a sample's bytes, a received byte, or a timer overflow
-    // (at most 33 ms away: the timeouts, a read past its budget, STATUS). Other interrupts
-    // (a sample's bus bytes, the data-ready that starts its read, the UART sending) only
-    // put the CPU back to sleep. The check runs with interrupts off: three one-byte loads.
+    // Sleep until there is work: a sample's bytes, a received byte, room for the reply of
+    // a line that waits for it, or a timer overflow (at most 33 ms away: the timeouts, a
+    // read past its budget, STATUS). Other interrupts (a sample's bus bytes, the data-ready
+    // that starts its read, the UART sending) only put the CPU back to sleep. The check
+    // runs with interrupts off, so it is a few loads (it holds the next data-ready's
+    // timestamp back).
     const uint8_t ovf = hal::overflows8();
     cli();
-    while (!twi_.main_due() && !hal::uart_rx_available() && hal::overflows8() == ovf) {
+    while (!twi_.main_due() && hal::overflows8() == ovf && !hal::uart_rx_available() &&
+           !(line_pending_ && hal::uart_tx_free() >= kReplyRoom)) {
       sleep_enable();
       sei();
       sleep_cpu();

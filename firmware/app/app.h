@@ -63,6 +63,7 @@ class App {
   uint8_t line_len_;
   bool line_overflow_;
   bool line_broken_;
+  bool line_pending_;  // a whole line waits for room for its reply
   bool reconfigure_pending_;
   bool reset_since_status_;  // sticky since the previous STATUS
   uint16_t reconfigs_;

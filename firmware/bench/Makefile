@@ -22,8 +22,8 @@ HDRS := $(wildcard ../core/*.h) $(wildcard ../core/avr/*.h) bench_samples.h benc
 CXXFLAGS := -mmcu=$(MCU) -DF_CPU=16000000UL -Os -std=gnu++11 -I.. \
             -Wall -Wextra -Werror \
             -ffunction-sections -fdata-sections -fno-exceptions -fno-rtti \
-            -fno-threadsafe-statics -mrelax -fdeclone-ctor-dtor
-LDFLAGS := -mmcu=$(MCU) -Wl,--gc-sections -mrelax
+            -fno-threadsafe-statics -mrelax -fdeclone-ctor-dtor -flto
+LDFLAGS := -mmcu=$(MCU) -Os -flto -Wl,--gc-sections -mrelax
 HOT := ../core/ahrs_fx.cpp
 CORE_ASM := $(wildcard ../core/avr/*.S)
 CORE_OBJS := $(CORE:../core/%.cpp=$(BUILD)/obj/core/%.o) $(CORE_ASM:../core/%.S=$(BUILD)/obj/core/%.o)

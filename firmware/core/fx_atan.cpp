@@ -12,7 +12,8 @@
 // checks the two agree bit for bit.
 #include "core/fx_math.h"
 
-// On AVR the tables are read by the assembly, by these names.
+// On AVR the tables are read by the assembly, by these names: global symbols (not in an
+// anonymous namespace), so that link-time optimisation can neither drop nor rename them.
 #if defined(__AVR__)
 #define FX_ASM_NAME(s) __asm__(s) __attribute__((used))
 #else
@@ -21,16 +22,16 @@
 
 namespace fx {
 
-namespace {
+namespace atan_tables {
 
 // Seed lines A - B x (Q14) of 1/x on [0.5, 1) in 8 equal segments, error 2e-3.
-const uint16_t kRecipSeed[16] FX_ASM_NAME("fx_recip_seed") FX_ROM = {
+extern const uint16_t kRecipSeed[16] FX_ASM_NAME("fx_recip_seed") FX_ROM = {
     61808, 58179, 55279, 46555, 50000, 38098, 45642, 31753,
     41983, 26870, 38868, 23034, 36183, 19964, 33846, 17469};
 
 // (180/pi) atan(i/64) in degrees Q16, i = 0..64, as low word and high byte (the values
 // reach 45 deg = 2949120; consecutive ones differ by less than 2^16).
-const uint16_t kAtanLo[65] FX_ASM_NAME("fx_atan_lo") FX_ROM = {
+extern const uint16_t kAtanLo[65] FX_ASM_NAME("fx_atan_lo") FX_ROM = {
     0, 58629, 51747, 44785, 37748, 30596, 23303, 15841, 8184, 304, 57712, 49311,
     40613, 31594, 22231, 12503, 2389, 57405, 46459, 35071, 23224, 10900, 63622, 50305,
     36470, 22107, 7204, 57289, 41280, 24707, 7561, 55373, 37067, 18174, 64228, 44152,
@@ -38,7 +39,7 @@ const uint16_t kAtanLo[65] FX_ASM_NAME("fx_atan_lo") FX_ROM = {
     57040, 28779, 65480, 36112, 6176, 41260, 10245, 44268, 12205, 45192, 12106, 44089,
     9999, 41006, 5949, 36007, 6
 };
-const uint8_t kAtanHi[65] FX_ASM_NAME("fx_atan_hi") FX_ROM = {
+extern const uint8_t kAtanHi[65] FX_ASM_NAME("fx_atan_hi") FX_ROM = {
     0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 8, 9,
     10, 11, 12, 13, 14, 14, 15, 16, 17, 18, 18, 19,
     20, 21, 22, 22, 23, 24, 25, 25, 26, 27, 27, 28,
@@ -49,7 +50,7 @@ const uint8_t kAtanHi[65] FX_ASM_NAME("fx_atan_hi") FX_ROM = {
 
 // 65535 sqrt((1 + t^2)/2) at t = i/64: |(x, y)| / max(|x|, |y|), up to the factor
 // 65535 / sqrt(2), with t = min/max.
-const uint16_t kNormG[65] FX_ASM_NAME("fx_norm_g") FX_ROM = {
+extern const uint16_t kNormG[65] FX_ASM_NAME("fx_norm_g") FX_ROM = {
     46340, 46345, 46362, 46390, 46430, 46481, 46543, 46616, 46700, 46795, 46902, 47019,
     47147, 47286, 47435, 47595, 47766, 47946, 48137, 48338, 48550, 48770, 49001, 49241,
     49491, 49749, 50017, 50294, 50580, 50875, 51178, 51489, 51809, 52137, 52473, 52816,
@@ -57,6 +58,12 @@ const uint16_t kNormG[65] FX_ASM_NAME("fx_norm_g") FX_ROM = {
     57924, 58362, 58805, 59253, 59707, 60166, 60631, 61100, 61575, 62054, 62538, 63026,
     63519, 64016, 64518, 65024, 65534
 };
+
+}  // namespace atan_tables
+
+namespace {
+
+using namespace atan_tables;
 
 #if !defined(__AVR__)
 FX_INLINE uint8_t rom_u8(const uint8_t* p) { return *p; }

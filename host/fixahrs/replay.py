@@ -618,7 +618,7 @@ def _compare_capture(rec: Recording, raw: RawFrames, frames, file_rows, att) -> 
     bad |= d
     out = {"capture_frames": int(len(rec)), "capture_mismatches": int(bad.sum()),
            "capture_mismatches_by_field": by_field, "capture_attitude_mismatches": None,
-           "capture_attitude_compared": 0}
+           "capture_attitude_compared": 0, "capture_attitude_comparable": 0}
     # The board's dt (from its data-ready timestamps) against the capture's, row by row: an
     # interrupt that happens to be busy when data-ready fires delays the timestamp by a
     # microsecond or two, and not in the same samples on every run.
@@ -642,15 +642,17 @@ def _compare_capture(rec: Recording, raw: RawFrames, frames, file_rows, att) -> 
         theirs = {int(t): q for t, q in zip(rec.attitude["t_us"], rec.attitude["q_q30"])}
         mine = {x.t_us: x.q_q30 for x in att}
         upto = int(dt_bad[0]) if dt_bad.size else len(frames)
-        diff = compared = 0
+        diff = compared = comparable = 0
         for f, i in zip(frames[:upto], file_rows[:upto]):
             a = mine.get(int(raw.t_ns[f] // 1000) % (1 << 32))
             b = theirs.get(int(rec.raw["t_us"][i]))
+            comparable += b is not None
             if a is not None and b is not None:
                 compared += 1
                 diff += tuple(a) != tuple(b)
         out["capture_attitude_mismatches"] = diff
         out["capture_attitude_compared"] = compared
+        out["capture_attitude_comparable"] = comparable
     return out
 
 

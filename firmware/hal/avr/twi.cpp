@@ -23,8 +23,8 @@ struct Transfer {
 };
 extern "C" {
 Transfer fx_twi_xfer;
-// TWI_vect (twi_isr.S) moves a transfer on and jumps here for the statuses that end it.
-void fx_twi_isr_slow() __attribute__((signal, used, externally_visible));
+// TWI_vect (twi_isr.S) moves a transfer on and calls this for the statuses that end it.
+void fx_twi_event() __attribute__((used));
 }
 static_assert(__builtin_offsetof(Transfer, sla) == TWI_X_SLA &&
                   __builtin_offsetof(Transfer, tx) == TWI_X_TX &&
@@ -165,9 +165,7 @@ uint8_t pending_slot() {
 // or a repeated START to read), SLA+R acknowledged, data bytes received and acknowledged.
 // Master transmitter then master receiver, ATmega328P datasheet 22.6-22.7 (status codes
 // Tables 22-3 and 22-4; the same on the ATmega2560, chapter 24).
-// (An interrupt handler by another name: jumped to, ending in reti.)
-#pragma GCC diagnostic ignored "-Wmisspelled-isr"
-void fx_twi_isr_slow() {
+void fx_twi_event() {
   switch (TW_STATUS) {
     case TW_MT_SLA_ACK:
     case TW_MT_DATA_ACK:  // a write's last byte (TWI_vect sends the others)

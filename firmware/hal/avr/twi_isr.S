@@ -4,8 +4,8 @@
 ; SLA+W or a data byte acknowledged (send the next register byte, or turn to reading with a
 ; repeated START), SLA+R acknowledged (ACK all but the last byte), a data byte received
 ; and acknowledged (store it). Every other status (the last byte, NACKs, errors, the end
-; of a write) goes on to fx_twi_isr_slow (twi.cpp), the C state machine that ends a
-; transfer, with the registers and SREG as they were at the interrupt. So a 14-byte burst
+; of a write) goes to fx_twi_event (twi.cpp), the C state machine that ends a transfer,
+; called with the registers a C function may clobber saved. So a 14-byte burst
 ; read costs one C interrupt instead of nineteen (~45-60 cycles each here, ~130 in C).
 
 #include <avr/io.h>
@@ -34,11 +34,7 @@ TWI_vect:
   breq  .Ltx
   cpi   r24, 0x40               ; TW_MR_SLA_ACK
   breq  .Lmr_sla
-.Lslow:
-  pop   r24
-  out   _SFR_IO_ADDR(SREG), r24
-  pop   r24
-  jmp   fx_twi_isr_slow
+  rjmp  .Lslow
 
 .Ldata:                         ; rx[index++] = TWDR; NACK the next byte if it is the last
   push  r25
@@ -125,5 +121,39 @@ TWI_vect:
   pop   r30
   pop   r25
   rjmp  .Lslow
+
+.Lslow:                         ; fx_twi_event(), an ordinary C function: the registers
+  push  r0                      ; it may clobber are saved around the call
+  push  r1
+  push  r18
+  push  r19
+  push  r20
+  push  r21
+  push  r22
+  push  r23
+  push  r25
+  push  r26
+  push  r27
+  push  r30
+  push  r31
+  clr   r1
+  call  fx_twi_event
+  pop   r31
+  pop   r30
+  pop   r27
+  pop   r26
+  pop   r25
+  pop   r23
+  pop   r22
+  pop   r21
+  pop   r20
+  pop   r19
+  pop   r18
+  pop   r1
+  pop   r0
+  pop   r24
+  out   _SFR_IO_ADDR(SREG), r24
+  pop   r24
+  reti
 
 .size TWI_vect, .-TWI_vect

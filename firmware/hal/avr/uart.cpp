@@ -77,6 +77,13 @@ bool uart_write(const uint8_t* data, uint16_t n) {
 
 bool uart_rx_available() { return g_rx_tail != g_rx_head; }
 
+bool uart_rx_skip(uint8_t c) {
+  uint8_t tail = g_rx_tail;
+  while (tail != g_rx_head && g_rx[tail] == c) tail = (tail + 1) & kRxMask;
+  g_rx_tail = tail;
+  return tail != g_rx_head;
+}
+
 int16_t uart_read() {
   const uint8_t tail = g_rx_tail;
   if (tail == g_rx_head) return -1;

@@ -21,6 +21,9 @@ uint16_t uart_tx_free();
 bool uart_rx_available();
 // Next received byte, or -1.
 int16_t uart_read();
+// Drops the received bytes equal to c at the head of the buffer (padding a host sends to
+// pace itself); returns whether a byte is left.
+bool uart_rx_skip(uint8_t c);
 // Bytes lost because the receive buffer was full.
 uint16_t uart_rx_overflows();
 
