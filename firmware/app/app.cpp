@@ -31,6 +31,7 @@ constexpr uint32_t kTwiHz = 400000;         // MPU-9250 fast mode (PS 7.3)
 // sample's RAW and ATTITUDE frames: a burst of commands waits instead of crowding
 // telemetry out of the line.
 constexpr uint16_t kReplyRoom = kMaxWire + 72;
+bool reply_fits() { return hal::uart_tx_free() >= kReplyRoom; }
 }  // namespace
 
 App::App() : mpu_(twi_, mpu9250::kAddressAd0Low), ak_(twi_) {}
@@ -417,7 +418,7 @@ void App::poll_commands() {
       // The reply waits for room (kReplyRoom); the bytes after the line wait in the
       // receive buffer, but for the carriage returns a host paces itself with.
       hal::uart_rx_skip('\r');
-      if (hal::uart_tx_free() < kReplyRoom) return;
+      if (!reply_fits()) return;
       line_pending_ = false;
       if (line_broken_) {
         refuse_line(PSTR("input lost (receive buffer full)"));
@@ -505,7 +506,7 @@ void App::run() {
     const uint8_t ovf = hal::overflows8();
     cli();
     while (!twi_.main_due() && hal::overflows8() == ovf && !hal::uart_rx_available() &&
-           !(line_pending_ && hal::uart_tx_free() >= kReplyRoom)) {
+           !(line_pending_ && reply_fits())) {
       sleep_enable();
       sei();
       sleep_cpu();

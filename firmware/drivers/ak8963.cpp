@@ -37,13 +37,6 @@ SensorError Ak8963::configure() {
   return set_mode(kBit16 | kModeContinuous100Hz);
 }
 
-BusResult Ak8963::read(Ak8963Sample* out) {
-  uint8_t b[kReadBytes];
-  const BusResult r = bus_.read_regs(kAddress, ST1, b, kReadBytes);
-  if (r == BusResult::kOk) parse(b, out);
-  return r;
-}
-
 void Ak8963::parse(const uint8_t* b, Ak8963Sample* out) {
   out->st1 = b[0];
   for (uint8_t i = 0; i < 3; ++i) {

@@ -21,10 +21,9 @@ class Ak8963 {
   // Checks WIA, reads the fuse-ROM sensitivity adjustment (ASA) and starts 16-bit
   // continuous measurement mode 2 (100 Hz). The CNTL1 write is read back.
   SensorError configure();
-  // Reads ST1, the three axes and ST2 in one burst; reading ST2 releases the data registers
-  // for the next measurement (AK 6.4.3.2).
-  BusResult read(Ak8963Sample* out);
-  // A sample from those 8 bytes, however they were read (the app's prefetch).
+  // A sample from the burst of ST1, the three axes and ST2 (ak8963_regs.h: kReadBytes from
+  // ST1; reading ST2 releases the data registers for the next measurement, AK 6.4.3.2),
+  // which the app reads in the background with the MPU-9250's (hal/avr/twi.h).
   static void parse(const uint8_t* bytes, Ak8963Sample* out);
 
   const uint8_t* asa() const { return asa_; }

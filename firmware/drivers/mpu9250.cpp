@@ -65,13 +65,6 @@ SensorError Mpu9250::configure(const Mpu9250Config& c) {
   return SensorError::kNone;
 }
 
-BusResult Mpu9250::read_sample(Mpu9250Sample* out) {
-  uint8_t b[kSampleBytes];
-  const BusResult r = bus_.read_regs(addr_, ACCEL_XOUT_H, b, kSampleBytes);
-  if (r == BusResult::kOk) parse_sample(b, out);
-  return r;
-}
-
 void Mpu9250::parse_sample(const uint8_t* b, Mpu9250Sample* out) {
   // Big-endian pairs (RM registers 59..72).
   for (uint8_t i = 0; i < 3; ++i) {

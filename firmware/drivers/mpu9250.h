@@ -49,9 +49,8 @@ class Mpu9250 {
   // Resets the chip and writes the whole configuration, each register read back and compared.
   // Ends with the AK8963 reachable (I2C bypass) and the data-ready interrupt enabled.
   SensorError configure(const Mpu9250Config& config);
-  // Reads one sample (14-byte burst from ACCEL_XOUT_H).
-  BusResult read_sample(Mpu9250Sample* out);
-  // A sample from those 14 bytes, however they were read (the app's prefetch).
+  // A sample from the 14-byte burst from ACCEL_XOUT_H (mpu9250_regs.h: kSampleBytes),
+  // which the app reads in the background (hal/avr/twi.h, the prefetch).
   static void parse_sample(const uint8_t* bytes, Mpu9250Sample* out);
   // Re-reads one configuration register per call, round robin, and reports whether it still
   // holds what configure() wrote: a chip that reset itself (brown-out) fails this check.

@@ -150,6 +150,16 @@ bool start_slot(uint8_t i) {
   return true;
 }
 
+// Waits up to 200 us for the previous transfer's STOP to leave the wire; false when it is
+// stuck.
+bool stop_sent() {
+  const uint16_t t0 = ticks();
+  while (TWCR & _BV(TWSTO)) {
+    if (static_cast<uint16_t>(ticks() - t0) > 400) return false;
+  }
+  return true;
+}
+
 // The pending slot, if any (interrupts off).
 uint8_t pending_slot() {
   for (uint8_t i = 0; i < 2; ++i) {
@@ -217,26 +227,13 @@ uint16_t Twi::budget_ticks(uint8_t nbytes) const {
 
 BusResult Twi::transfer(uint8_t addr7, const uint8_t* tx, uint8_t ntx, uint8_t* rx,
                         uint8_t nrx) {
-  // A prefetch on the wire ends first (or times out: then it is failed and the bus
-  // recovered); from here on a data-ready's kick waits (kPending) for this transfer.
-  for (;;) {
-    cli();
-    if (g_pf.run == kNone) break;
-    sei();
-    if (overdue()) abort_prefetch();
-  }
+  // From here on a data-ready's kick waits (kPending) for this transfer.
+  off_wire();
   g_blocking = true;
   sei();
-  // A STOP from the previous transfer may still be on the wire.
-  uint16_t t0 = ticks();
-  while (TWCR & _BV(TWSTO)) {
-    if (static_cast<uint16_t>(ticks() - t0) > 400) {  // 200 us
-      recover();
-      break;
-    }
-  }
+  if (!stop_sent()) recover();  // a STOP from the previous transfer may still be on the wire
   const uint16_t budget = budget_ticks(static_cast<uint8_t>(ntx + nrx + 2u));
-  t0 = ticks();
+  const uint16_t t0 = ticks();
   start(addr7, tx, ntx, rx, nrx);
   BusResult r;
   for (;;) {
@@ -264,14 +261,20 @@ BusResult Twi::transfer(uint8_t addr7, const uint8_t* tx, uint8_t ntx, uint8_t* 
 void Twi::start_pending() {
   const uint8_t i = pending_slot();
   if (i == kNone) return;
-  const uint16_t t0 = ticks();
-  while (!start_slot(i)) {
-    if (static_cast<uint16_t>(ticks() - t0) > 400) {  // 200 us: the STOP is stuck
-      g_pf.slot[i].result = BusResult::kTimeout;
-      g_pf.slot[i].state = kEnded;
-      g_main_due = true;
-      return;
-    }
+  if (stop_sent() && start_slot(i)) return;
+  g_pf.slot[i].result = BusResult::kTimeout;  // the STOP is stuck
+  g_pf.slot[i].state = kEnded;
+  g_main_due = true;
+}
+
+// Returns, interrupts off, once no prefetch is on the wire: it ends, or outlives its budget
+// and is failed, the bus recovered.
+void Twi::off_wire() {
+  for (;;) {
+    cli();
+    if (g_pf.run == kNone) return;
+    sei();
+    if (overdue()) abort_prefetch();
   }
 }
 
@@ -298,8 +301,7 @@ void Twi::arm(uint8_t addr7, uint8_t reg, uint8_t n) {
   g_pf.chain = false;
   g_pf.kick = g_pf.take = 0;
   g_pf.slot[0].state = g_pf.slot[1].state = kFree;
-  g_pf.run = kNone;
-  g_pf.armed = true;
+  g_pf.armed = true;  // (disarm() has left no read on the wire)
 }
 
 void Twi::arm_second(uint8_t addr7, uint8_t reg, uint8_t n) {
@@ -315,10 +317,9 @@ void Twi::chain_next() {
 
 void Twi::disarm() {
   g_pf.armed = false;  // no kick from here on
-  while (g_pf.run != kNone) {
-    if (overdue()) abort_prefetch();
-  }
+  off_wire();
   g_main_due = false;  // nothing is collected until arm(): the main loop may sleep
+  sei();
 }
 
 bool Twi::collect(Prefetch* out) {

@@ -66,6 +66,7 @@ class Twi final : public Bus {
   BusResult transfer(uint8_t addr7, const uint8_t* tx, uint8_t ntx, uint8_t* rx, uint8_t nrx);
   uint16_t budget_ticks(uint8_t nbytes) const;
   void start_pending();
+  void off_wire();
   void abort_prefetch();
   bool overdue() const;
   // Disables the TWI, clocks SCL nine times as a GPIO so a slave stuck mid-byte lets go of
