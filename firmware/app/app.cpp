@@ -94,6 +94,7 @@ void App::set_fault(Fault f, uint32_t now_us) {
 void App::start_mag(uint32_t now_us) {
   last_mag_retry_us_ = now_us;
   const SensorError e = ak_.configure();
+  field_cached_ = false;  // the sensitivity adjustment (ASA) is read again
   mag_ok_ = (e == SensorError::kNone);
   mag_flags_ = kMagAbsent;
   if (mag_ok_) return;
@@ -199,6 +200,7 @@ void App::handle_sample(const hal::Twi::Prefetch& pf) {
   if (pf.second) {
     if (pf.second_result == BusResult::kOk) {
       Ak8963::parse(pf.second_bytes, &mag_);
+      field_cached_ = false;
       mag_flags_ = 0;
       if (mag_.st1 & ak8963::kDrdy) mag_flags_ |= kMagNew;
       if (mag_.st1 & ak8963::kDor) mag_flags_ |= kMagDor;
@@ -303,6 +305,7 @@ void App::apply_filter_settings() {
   ahrs_fx_init(&ahrs_, &c);
   fused_once_ = false;
   calibration_prepare(settings_.cal, settings_.gyro_fs, settings_.accel_fs, &cal_counts_);
+  field_cached_ = false;
 }
 
 // Chip axes to body axes in place (docs/frames.md, core/axes.h). Out of line: fuse() does
@@ -320,15 +323,20 @@ void App::fuse(uint32_t t_us, const Mpu9250Sample& s, bool raw_due) {
     in.accel[i] = s.accel[i];
     in.gyro[i] = s.gyro[i];
   }
-  const Vec3i16 ak = {mag_.field[0], mag_.field[1], mag_.field[2]};
-  const Vec3i16 mc = ak8963_to_chip(ak8963_adjust(ak, ak_.asa()));
-  in.mag[0] = mc.x;
-  in.mag[1] = mc.y;
-  in.mag[2] = mc.z;
-  calibration_apply(settings_.cal, cal_counts_, in.accel, in.gyro, in.mag);
+  calibration_apply(settings_.cal, cal_counts_, in.accel, in.gyro, nullptr);
   to_body(in.gyro);
   to_body(in.accel);
-  to_body(in.mag);
+  if (!field_cached_) {  // a new field (at 1 kHz, one sample in ten), ASA or calibration
+    const Vec3i16 ak = {mag_.field[0], mag_.field[1], mag_.field[2]};
+    const Vec3i16 mc = ak8963_to_chip(ak8963_adjust(ak, ak_.asa()));
+    field_body_[0] = mc.x;
+    field_body_[1] = mc.y;
+    field_body_[2] = mc.z;
+    calibration_apply_field(settings_.cal, cal_counts_, field_body_);
+    to_body(field_body_);
+    field_cached_ = true;
+  }
+  for (uint8_t i = 0; i < 3; ++i) in.mag[i] = field_body_[i];
   in.mag_valid = settings_.mode_9dof && mag_ok_ && !(mag_flags_ & (kMagHofl | kMagAbsent));
   const uint32_t dt_us = fused_once_ ? t_us - last_fused_us_ : 0;
   last_fused_us_ = t_us;

@@ -15,9 +15,8 @@ FrameBuilder& Telemetry::begin(MsgId id, uint32_t t_us) {
 }
 
 void Telemetry::send() {
-  uint8_t wire[kMaxWire];
-  const size_t n = fb_.finish(wire);
-  if (!hal::uart_write(wire, static_cast<uint16_t>(n))) ++tx_dropped_;
+  const size_t n = fb_.finish();
+  if (!hal::uart_write(fb_.wire(), static_cast<uint16_t>(n))) ++tx_dropped_;
 }
 
 void Telemetry::line(Text& t) {

@@ -153,7 +153,8 @@ int main() {
         for (uint8_t i = 0; i < 9; ++i) k.gsens_q16[i] = static_cast<int16_t>(rx16());
         k.has_gsens = rx() != 0;
         for (uint8_t i = 0; i < 9; ++i) v[i] = static_cast<int16_t>(rx16());
-        fx::calibration_apply(c, k, v, v + 3, v + 6);
+        fx::calibration_apply(c, k, v, v + 3, nullptr);  // as the app: the field apart
+        fx::calibration_apply_field(c, k, v + 6);
         for (uint8_t i = 0; i < 9; ++i) tx16(static_cast<uint16_t>(v[i]));
       } else if (op == 9) {
         fx::Vec3i16 h;

@@ -112,6 +112,15 @@ void calibration_apply(const Calibration& c, const CalibrationCounts& k, int16_t
     }
     gyro[r] = sat16(g);
   }
+  if (mag) calibration_apply_field(c, k, mag);
+#endif
+}
+
+void calibration_apply_field(const Calibration& c, const CalibrationCounts& k, int16_t mag[3]) {
+#if defined(__AVR__)
+  fx_avr_calibrate_field(&c, &k, mag);
+#else
+  int16_t v[3];
   for (uint8_t i = 0; i < 3; ++i) v[i] = sat16(static_cast<int32_t>(mag[i]) - k.mag_offset[i]);
   mul_q14(c.mag, v, mag);
 #endif

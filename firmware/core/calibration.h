@@ -47,8 +47,11 @@ bool calibration_valid(const Calibration& c);
 void calibration_prepare(const Calibration& c, uint8_t gyro_fs, uint8_t accel_fs,
                          CalibrationCounts* out);
 
-// In place, chip axes, saturating to int16. mag in AK8963 16-bit counts after ASA.
+// In place, chip axes, saturating to int16. mag in AK8963 16-bit counts after ASA, or
+// null to leave the field out: the app calibrates a field once, when it is new, with
+// calibration_apply_field (the field's part of calibration_apply).
 void calibration_apply(const Calibration& c, const CalibrationCounts& k, int16_t accel[3],
                        int16_t gyro[3], int16_t mag[3]);
+void calibration_apply_field(const Calibration& c, const CalibrationCounts& k, int16_t mag[3]);
 
 }  // namespace fx

@@ -19,10 +19,14 @@ enum MsgId : uint8_t {
 constexpr size_t kMaxPayload = 96;                   // header + body, without the CRC
 constexpr size_t kHeaderBytes = 7;                   // id, seq, t_us
 constexpr size_t kMaxBody = kMaxPayload - kHeaderBytes;
-// COBS adds one byte per 254 and the delimiter one more.
+// COBS adds one code byte (the payload and its CRC stay below 254 bytes, one block) and the
+// delimiter one more.
 constexpr size_t kMaxWire = kMaxPayload + 2 + 1 + 1;
+static_assert(kMaxPayload + 2 < 254, "one COBS block: no 0xFF codes");
 
-// Accumulates one message's payload; little-endian field writers.
+// Accumulates one message's payload; little-endian field writers. The frame is built in
+// place: the payload sits one byte in, where COBS puts its first code byte, and finish()
+// encodes it where it lies (no second buffer on the Uno's small stack).
 class FrameBuilder {
  public:
   void begin(MsgId id, uint16_t seq, uint32_t t_us);
@@ -35,18 +39,16 @@ class FrameBuilder {
   void i16s(const int16_t* v, uint8_t n);
   void i32s(const int32_t* v, uint8_t n);
   void bytes(const uint8_t* p, size_t n);
-  // Appends the CRC, COBS-encodes into `wire` (kMaxWire bytes) and terminates with 0x00.
-  // Returns the wire length. The builder must be begun again afterwards.
-  size_t finish(uint8_t* wire);
-  size_t payload_len() const { return len_; }
+  // Appends the CRC, COBS-encodes in place and terminates with 0x00; the frame is then
+  // wire()[0 .. the returned length). The builder must be begun again afterwards.
+  size_t finish();
+  const uint8_t* wire() const { return buf_; }
+  size_t payload_len() const { return end_ - kPayloadAt; }
 
  private:
-  uint8_t buf_[kMaxPayload + 2];
-  size_t len_ = 0;
+  static constexpr size_t kPayloadAt = 1;  // buf_[0]: COBS's first code byte
+  uint8_t buf_[kMaxWire];
+  size_t end_ = kPayloadAt;  // one past the payload's last byte
 };
-
-// COBS-encodes src into dst (which must hold n + n/254 + 1 bytes); returns the encoded
-// length, without a delimiter.
-size_t cobs_encode(const uint8_t* src, size_t n, uint8_t* dst);
 
 }  // namespace fx

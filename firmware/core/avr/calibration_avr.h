@@ -20,4 +20,6 @@ struct CalibrationCounts;
 }
 extern "C" void fx_avr_calibrate(const fx::Calibration* c, const fx::CalibrationCounts* k,
                                  int16_t* accel, int16_t* gyro, int16_t* mag);
+extern "C" void fx_avr_calibrate_field(const fx::Calibration* c, const fx::CalibrationCounts* k,
+                                       int16_t* mag);
 #endif

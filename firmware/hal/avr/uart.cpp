@@ -63,10 +63,15 @@ uint16_t uart_tx_free() {
 bool uart_write(const uint8_t* data, uint16_t n) {
   if (uart_tx_free() < n) return false;
   uint16_t head = g_tx_head;
-  for (uint16_t i = 0; i < n; ++i) {
-    g_tx[head] = data[i];
-    head = (head + 1) & kTxMask;
-  }
+  // Up to the end of the ring, then from its start: pointer copies, no mask per byte.
+  uint16_t first = static_cast<uint16_t>(kUartTxBuffer - head);
+  if (first > n) first = n;
+  uint8_t* out = g_tx + head;
+  const uint8_t* const split = data + first;
+  while (data != split) *out++ = *data++;
+  out = g_tx;
+  for (const uint8_t* const end = data + (n - first); data != end;) *out++ = *data++;
+  head = static_cast<uint16_t>((head + n) & kTxMask);
   const uint8_t sreg = SREG;
   cli();
   g_tx_head = head;
