@@ -239,7 +239,8 @@ def edge_vectors():
     (h_x = h_y = 0: sqrt of 0), full-scale gyro over too long a dt (clamped: the full
     renormalisation), a fast constant rotation with the largest zeta at +-250 deg/s, the
     bias estimate swinging by a fifth of its range, and the same at 1 kHz and 4 kHz (the
-    shift to Q30 by whole bytes). (Its +-2^30 clamp, 16384 counts, is out
+    shift to Q30 by whole bytes) and at 500 and 200 Hz (a shift of 7 and 6 bits: left
+    into a fifth byte, which is then dropped). (Its +-2^30 clamp, 16384 counts, is out
     of reach: the correction, at most 2 beta = 115 deg/s = 15,000 counts at +-250 deg/s, can
     never hold an attitude against that much.)"""
     cfg = twin.TwinSettings(gyro_fs=0)
@@ -248,11 +249,12 @@ def edge_vectors():
     vertical = np.tile([0, 0, 300], (500, 1))
     rail = np.tile([32767, -32767, 32767], (300, 1))
     spin = np.tile([20000, 0, 0], (3000, 1))
-    gg = np.concatenate([g, np.zeros((500, 3), int), rail, spin, spin[:2000]])
-    aa = np.concatenate([a, np.tile(a[0], (500 + 300 + 5000, 1))])
-    mm = np.concatenate([m, vertical, np.tile(m[0], (300 + 5000, 1))])
+    gg = np.concatenate([g, np.zeros((500, 3), int), rail, spin, spin[:2000], spin[:2000]])
+    aa = np.concatenate([a, np.tile(a[0], (500 + 300 + 7000, 1))])
+    mm = np.concatenate([m, vertical, np.tile(m[0], (300 + 7000, 1))])
     dt = np.concatenate([np.full(n + 500, DT_US), np.full(300, 100_000),
-                         np.full(3000, 65_535), np.full(1000, 1000), np.full(1000, 250)])
+                         np.full(3000, 65_535), np.full(1000, 1000), np.full(1000, 250),
+                         np.full(1000, 2000), np.full(1000, 5000)])
     valid = np.ones(len(gg), bool)
     valid[:50] = False  # started without a field: unaligned, then aligned by initialise()
     return gg, aa, mm, valid, dt

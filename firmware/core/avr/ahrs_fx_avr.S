@@ -127,6 +127,28 @@ correct_q:
   ret
 .size correct_q, .-correct_q
 
+; d = the sign byte of the int32 whose top byte is t (0x00 or 0xFF)
+.macro SIGN_BYTE d, t
+  clr   \d
+  sbrc  \t, 7
+  com   \d
+.endm
+; the 40-bit a0..a3:e <<= 1
+.macro SHL40 a0, a1, a2, a3, e
+  lsl   \a0
+  rol   \a1
+  rol   \a2
+  rol   \a3
+  rol   \e
+.endm
+; a0..a3 = the 40-bit a0..a3:e >> 8
+.macro DROP_LOW a0, a1, a2, a3, e
+  mov   \a0, \a1
+  mov   \a1, \a2
+  mov   \a2, \a3
+  mov   \a3, \e
+.endm
+
 ; acc op= (r16:r17) p[off / 2] (Z = k)
 .macro PTERM op, a0, a1, a2, a3, off
   ldd   r18, Z+K_P+\off
@@ -216,6 +238,30 @@ integrate_body:
   ADD_ROUND r6, r7, r8, r9
   ADD_ROUND r10, r11, r12, r13
   ADD_ROUND r22, r23, r24, r25
+  cpi   r20, 6
+  brlo  5f
+  cpi   r20, 8
+  brsh  5f
+  ; out_shift 6 or 7 (500 Hz, 1 kHz at the default ranges): << (8 - n) into a sign byte,
+  ; then the low byte dropped, 25 cycles a bit fewer than SHR_FOUR's loop
+  SIGN_BYTE r16, r5
+  SIGN_BYTE r17, r9
+  SIGN_BYTE r18, r13
+  SIGN_BYTE r19, r25
+  subi  r20, 8                  ; -2 or -1
+6:
+  SHL40 r2, r3, r4, r5, r16
+  SHL40 r6, r7, r8, r9, r17
+  SHL40 r10, r11, r12, r13, r18
+  SHL40 r22, r23, r24, r25, r19
+  inc   r20
+  brne  6b
+  DROP_LOW r2, r3, r4, r5, r16
+  DROP_LOW r6, r7, r8, r9, r17
+  DROP_LOW r10, r11, r12, r13, r18
+  DROP_LOW r22, r23, r24, r25, r19
+  rjmp  4f
+5:
   SHR_FOUR r20, r2, r3, r4, r5, r6, r7, r8, r9, r10, r11, r12, r13, r22, r23, r24, r25
 4:
   ADD_Q r2, r3, r4, r5, 0
@@ -652,14 +698,15 @@ unit_tail:
   MACC  r2, r3, r4, r5, r16, r17, r16, r17
   mov   r24, r14
   cpi   r24, 3
-  brlo  1f
+  brlo  unit_tail_sum
   movw  r16, r10
   MACC  r2, r3, r4, r5, r16, r17, r16, r17
   cpi   r24, 4
-  brlo  1f
+  brlo  unit_tail_sum
   movw  r16, r12
   MACC  r2, r3, r4, r5, r16, r17, r16, r17
-1:
+; (entered here with sum g^2 already in r2-r5)
+unit_tail_sum:
   clt                           ; sum g^2 in [2^28, 2^32)
   mov   r24, r5
   cpi   r24, 0x40
@@ -727,6 +774,7 @@ fx_avr_unit_n:
 .type fx_avr_unit3, @function
 fx_avr_unit3:
   PUSH_ALL
+  clt
   rcall unit3_body
   clr   r1
   POP_ALL
@@ -762,11 +810,14 @@ fx_avr_unit3:
 .endm
 
 ; unit3_body (in r24:r25, negate r22, out r20:r21) -> r24: unit3, Y = out (advanced).
+; With T set, r2-r5 holds the sum of the squares of `in` (fx_avr_fuse has it for the
+; rejection window; none is -32768), which is then shifted along instead of computed again.
 .type unit3_body, @function
 unit3_body:
   clr   ZERO
   movw  r30, r24                ; Z = in
   movw  r28, r20                ; Y = out
+  clr   r20                     ; the shift
   clr   r24                     ; mx
   clr   r25
   LOAD_C r6
@@ -794,15 +845,29 @@ unit3_body:
   clr   r10
   mov   r25, r24
   clr   r24
+  ldi   r20, 8
 6:
   sbrc  r25, 6
   rjmp  7f                      ; mx >= 2^14
   SHL_WORDS r6, r7, r8, r9, r10, r11, r24, r25
+  inc   r20
   rjmp  6b
 7:
   ldi   r24, 3
   mov   r14, r24
+  brts  8f
   rcall unit_tail
+  ldi   r24, 1
+  ret
+8:
+  tst   r20                     ; the sum of squares << 2 shift
+  breq  9f
+  SHL32 r2, r3, r4, r5
+  SHL32 r2, r3, r4, r5
+  dec   r20
+  rjmp  8b
+9:
+  rcall unit_tail_sum
   ldi   r24, 1
   ret
 .size unit3_body, .-unit3_body
@@ -1155,13 +1220,12 @@ gradient_body:
 .endm
 
 ; r22-r25 = mulhi_round_s16_u32(r16:r17, r10-r13) (fx_math.cpp):
-;   a bh + ((a bl + 0x8000) >> 16). Clobbers r2-r5, r18-r21, r24.
+;   a bh + ((a bl + 0x8000) >> 16), without the a bh product when bh = 0 (the bias gain
+;   zdt, below 2^16 but for extreme zeta and dt). Clobbers r2-r5, r18-r21.
 .type mulhi_round_sub, @function
 mulhi_round_sub:
   movw  r18, r10
-  movw  r20, r12
   MULSU16 r2, r3, r4, r5, r16, r17, r18, r19        ; a bl
-  MULSU16 r22, r23, r24, r25, r16, r17, r20, r21    ; a bh
   ldi   r18, 0x80
   add   r3, r18
   adc   r4, ZERO
@@ -1169,10 +1233,20 @@ mulhi_round_sub:
   clr   r18
   sbrc  r5, 7
   com   r18
-  add   r22, r4
-  adc   r23, r5
-  adc   r24, r18
-  adc   r25, r18
+  movw  r22, r4
+  mov   r24, r18
+  mov   r25, r18
+  cp    r12, ZERO
+  cpc   r13, ZERO
+  brne  1f
+  ret
+1:
+  movw  r20, r12
+  MULSU16 r2, r3, r4, r5, r16, r17, r20, r21        ; a bh
+  add   r22, r2
+  adc   r23, r3
+  adc   r24, r4
+  adc   r25, r5
   ret
 
 ; One bias component (47), (48): gyro_bias[i] += mulhi_round(u[i + 1], zdt), clamped to
@@ -1746,11 +1820,33 @@ fx_avr_fuse:
   ld    r25, Y+
   ld    r26, Y+
   ld    r27, Y+
-  call  q15_of
-  st    Z+, r24
-  st    Z+, r25
+  subi  r25, 0xC0               ; q15_of in line: v + 0x4000, V on signed overflow
+  sbci  r26, 0xFF
+  sbci  r27, 0xFF
+  brvs  12f
+  lsl   r25                     ; bits 30..15 into r27:r26, bit 31 into C
+  rol   r26
+  rol   r27
+  brcs  11f
+  sbrc  r27, 7
+  rjmp  12f                     ; >= 2^30: +1 saturates
+10:
+  st    Z+, r26
+  st    Z+, r27
   dec   r18
   brne  9b
+  rjmp  13f
+11:
+  sbrc  r27, 7
+  rjmp  10b
+  ldi   r26, 0x00               ; < -2^30
+  ldi   r27, 0x80
+  rjmp  10b
+12:
+  ldi   r26, 0xFF
+  ldi   r27, 0x7F
+  rjmp  10b
+13:
   ARG   r18, ARG_MODE
   sbrs  r18, FUSE_ACCEL_BIT
   rjmp  1f
@@ -1760,6 +1856,7 @@ fx_avr_fuse:
   ARGW  r20, r21, ARG_K
   subi  r20, lo8(-(K_A))
   sbci  r21, hi8(-(K_A))
+  set                           ; |f|^2 is still in r2-r5
   call  unit3_body              ; a = -f / |f|
   ARGW  r24, r25, ARG_K
   ldi   r22, 2
@@ -1776,6 +1873,7 @@ fx_avr_fuse:
   ARGW  r20, r21, ARG_K
   subi  r20, lo8(-(K_M))
   sbci  r21, hi8(-(K_M))
+  clt
   call  unit3_body              ; m / |m|
 2:
   ARGW  r24, r25, ARG_K
