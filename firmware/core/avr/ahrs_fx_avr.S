@@ -400,6 +400,18 @@ integrate_body:
 
 
 
+; q30_to_q15's first steps on v in r24-r27: v + 0x4000 (as v - 0xFFFFC000), to `sat` on
+; signed overflow, else bits 30..15 into r27:r26 and bit 31 into C.
+.macro Q15_HEAD sat
+  subi  r25, 0xC0
+  sbci  r26, 0xFF
+  sbci  r27, 0xFF
+  brvs  \sat
+  lsl   r25
+  rol   r26
+  rol   r27
+.endm
+
 ; r24:r25 = q30_to_q15(r24-r27) (fx_math.cpp): round(v / 2^15), saturated. 2x doubles
 ; v first (twice(): the caller's v fits). Clobbers r26, r27.
 .type q15_of_2x, @function
@@ -408,13 +420,7 @@ q15_of_2x:
 .size q15_of_2x, .-q15_of_2x
 .type q15_of, @function
 q15_of:
-  subi  r25, 0xC0               ; v + 0x4000 (as v - 0xFFFFC000); V on signed overflow
-  sbci  r26, 0xFF
-  sbci  r27, 0xFF
-  brvs  2f
-  lsl   r25                     ; bits 30..15 into r27:r26, bit 31 into C
-  rol   r26
-  rol   r27
+  Q15_HEAD 2f
   brcs  1f
   sbrc  r27, 7
   rjmp  2f                      ; >= 2^30: +1 saturates
@@ -1820,13 +1826,7 @@ fx_avr_fuse:
   ld    r25, Y+
   ld    r26, Y+
   ld    r27, Y+
-  subi  r25, 0xC0               ; q15_of in line: v + 0x4000, V on signed overflow
-  sbci  r26, 0xFF
-  sbci  r27, 0xFF
-  brvs  12f
-  lsl   r25                     ; bits 30..15 into r27:r26, bit 31 into C
-  rol   r26
-  rol   r27
+  Q15_HEAD 12f                  ; q15_of in line
   brcs  11f
   sbrc  r27, 7
   rjmp  12f                     ; >= 2^30: +1 saturates
