@@ -6,25 +6,37 @@
 #include "board.h"
 
 namespace {
+// The transmit indices in one byte where the buffer has 256 bytes (the Uno): the UDRE
+// interrupt, once a byte at 11.5 kB/s, then does no 16-bit arithmetic.
+template <bool kOneByte>
+struct TxIndexOf {
+  using type = uint16_t;
+};
+template <>
+struct TxIndexOf<true> {
+  using type = uint8_t;
+};
+using TxIndex = TxIndexOf<fx::hal::kUartTxBuffer <= 256>::type;
+
 uint8_t g_tx[fx::hal::kUartTxBuffer];
-volatile uint16_t g_tx_head = 0;  // written by the main loop
-volatile uint16_t g_tx_tail = 0;  // written by the UDRE ISR
+volatile TxIndex g_tx_head = 0;  // written by the main loop
+volatile TxIndex g_tx_tail = 0;  // written by the UDRE ISR
 uint8_t g_rx[fx::hal::kUartRxBuffer];
 volatile uint8_t g_rx_head = 0;
 volatile uint8_t g_rx_tail = 0;
 volatile uint16_t g_rx_overflows = 0;
-constexpr uint16_t kTxMask = fx::hal::kUartTxBuffer - 1;
+constexpr TxIndex kTxMask = static_cast<TxIndex>(fx::hal::kUartTxBuffer - 1);
 constexpr uint8_t kRxMask = fx::hal::kUartRxBuffer - 1;
 }  // namespace
 
 ISR(FX_UART_UDRE_VECT) {
-  uint16_t tail = g_tx_tail;
+  const TxIndex tail = g_tx_tail;
   if (tail == g_tx_head) {
     UCSR0B &= ~_BV(UDRIE0);  // nothing left: stop the interrupt
     return;
   }
   UDR0 = g_tx[tail];
-  g_tx_tail = (tail + 1) & kTxMask;
+  g_tx_tail = static_cast<TxIndex>((tail + 1) & kTxMask);
 }
 
 ISR(FX_UART_RX_VECT) {
@@ -55,14 +67,14 @@ void uart_init(uint32_t baud) {
 uint16_t uart_tx_free() {
   const uint8_t sreg = SREG;
   cli();
-  const uint16_t used = (g_tx_head - g_tx_tail) & kTxMask;
+  const uint16_t used = static_cast<TxIndex>(g_tx_head - g_tx_tail) & kTxMask;
   SREG = sreg;
   return kUartTxBuffer - 1 - used;
 }
 
 bool uart_write(const uint8_t* data, uint16_t n) {
   if (uart_tx_free() < n) return false;
-  uint16_t head = g_tx_head;
+  const TxIndex head = g_tx_head;
   // Up to the end of the ring, then from its start: pointer copies, no mask per byte.
   uint16_t first = static_cast<uint16_t>(kUartTxBuffer - head);
   if (first > n) first = n;
@@ -71,10 +83,9 @@ bool uart_write(const uint8_t* data, uint16_t n) {
   while (data != split) *out++ = *data++;
   out = g_tx;
   for (const uint8_t* const end = data + (n - first); data != end;) *out++ = *data++;
-  head = static_cast<uint16_t>((head + n) & kTxMask);
   const uint8_t sreg = SREG;
   cli();
-  g_tx_head = head;
+  g_tx_head = static_cast<TxIndex>((head + n) & kTxMask);
   UCSR0B |= _BV(UDRIE0);
   SREG = sreg;
   return true;
