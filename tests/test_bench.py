@@ -4,6 +4,7 @@ import json
 
 from typer.testing import CliRunner
 
+from fixahrs.bench import rate_trial
 from fixahrs.cli import app
 
 
@@ -26,3 +27,12 @@ def test_bench_uno_json(emulator):
     # the filter really runs (a rejected accelerometer would make updates ~500 cycles)
     assert t100["update_cycles"]["median"] > 5000 and t100["filter_flags"][0] == 0
     assert 0 < r["cpu_share_100hz"] < 1
+
+
+def test_mega_starts_at_1khz_without_a_drop(emulator):
+    """Missed samples count from the first sample read after the reads are armed. The
+    Mega's start at 1 kHz puts a data-ready inside the arming (the emulated timing is
+    deterministic): that one starts no read, and STATUS once counted it as dropped."""
+    t = rate_trial("mega2560", 1000, seconds=1.2)
+    assert t["applied"] and t["sample_cycles"]["count"] > 1000
+    assert t["dropped"] == 0

@@ -147,7 +147,9 @@ void App::start_sensors(uint32_t now_us) {
   drdy_timeout_us_ = 5000000UL / settings_.rate_hz;
   if (drdy_timeout_us_ < kDrdyTimeoutMinUs) drdy_timeout_us_ = kDrdyTimeoutMinUs;
   state_ = State::kRunning;
-  handled_drdy_ = hal::drdy_count();
+  // Missed samples count from the first one read: a data-ready that comes while the reads
+  // are being armed starts none, and is no sample the running board lost.
+  drdy_counted_ = false;
   // From here each data-ready starts the sample's burst read itself (hal/avr/twi.h), the
   // field's with it when asked.
   twi_.arm(mpu_.address(), mpu9250::ACCEL_XOUT_H, mpu9250::kSampleBytes);
@@ -484,8 +486,8 @@ void App::run() {
     hal::Twi::Prefetch pf;
     if (state_ == State::kRunning && twi_.collect(&pf)) {
       // data-ready interrupts whose sample was never read (both buffers were full)
-      const uint32_t missed = pf.drdy_count - handled_drdy_ - 1;
-      dropped_ += missed;
+      if (drdy_counted_) dropped_ += pf.drdy_count - handled_drdy_ - 1;
+      drdy_counted_ = true;
       handled_drdy_ = pf.drdy_count;
       on_sample(pf);
     }

@@ -60,6 +60,7 @@ class App {
   uint8_t att_count_;
   bool fused_once_;
   bool field_cached_;  // field_body_ is the calibrated mag_ (false: recompute it)
+  bool drdy_counted_;  // handled_drdy_ holds a sample read since the reads were armed
   bool settings_from_eeprom_;
   uint8_t line_len_;
   bool line_overflow_;
