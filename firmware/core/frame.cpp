@@ -12,7 +12,8 @@ void FrameBuilder::begin(MsgId id, uint16_t seq, uint32_t t_us) {
 }
 
 void FrameBuilder::u8(uint8_t v) {
-  if (end_ < kPayloadAt + kMaxPayload) buf_[end_++] = v;  // over-long bodies are cut, never overflow
+  // over-long bodies are cut, never overflow
+  if (end_ < kPayloadAt + kMaxPayload) buf_[end_++] = v;
 }
 
 void FrameBuilder::u16(uint16_t v) {
