@@ -80,13 +80,17 @@ size_t FrameBuilder::finish() {
   // the delimiter. One block (kMaxPayload + 2 < 254), so no 0xFF codes.
   uint8_t* code_at = buf_;
   uint8_t code = 1;
-  for (uint8_t* p = buf_ + kPayloadAt; p != end; ++p, ++code) {
+  uint8_t* p = buf_ + kPayloadAt;
+  uint8_t n = static_cast<uint8_t>(end - p);  // >= 9: the header and the CRC
+  do {  // (a byte count, not a pointer compare: 10 cycles a byte on the AVR, not 16)
     if (*p == 0) {
       *code_at = code;
       code_at = p;
       code = 0;
     }
-  }
+    ++p;
+    ++code;
+  } while (--n);
   *code_at = code;
   *end = 0x00;
   return static_cast<size_t>(end + 1 - buf_);
