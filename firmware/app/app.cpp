@@ -506,6 +506,7 @@ void App::run() {
       start_sensors(hal::micros());
     }
 
+    hal::stack_scan_step();  // STATUS's stack_free, a few bytes an iteration
     busy_us_ += hal::micros() - wake_us;
     // Sleep until there is work: a sample's bytes, a received byte, room for the reply of
     // a line that waits for it, or a timer overflow (at most 33 ms away: the timeouts, a

@@ -34,17 +34,42 @@ extern "C" void fx_paint_stack() {
 namespace fx {
 namespace hal {
 
+namespace {
+constexpr uint8_t kScanStep = 32;  // bytes a stack_scan_step() looks at: ~230 cycles
+const uint8_t* g_scan = nullptr;   // the next byte of the running count; null: none runs
+uint16_t g_stack_free = kStackScanMax;  // the latest whole count
+bool g_counted = false;
+}  // namespace
+
 uint16_t stack_free() {
-  // Counted up from .bss, at most kStackScanMax bytes: STATUS calls this every second, and
-  // the Mega's 6 KB of free RAM took 4.5 ms to count, longer than a 250 Hz sample period.
-  const uint8_t* p = &__heap_start;
-  const uint8_t* end = reinterpret_cast<const uint8_t*>(SP);
-  if (end > p + kStackScanMax) end = p + kStackScanMax;
-  const uint8_t* q = p;
-  while (q < end && *q == kPaint) ++q;
-  return static_cast<uint16_t>(q - p);
+  // The first call counts at once (at boot). Later ones return the latest whole count and
+  // start the next, which stack_scan_step() carries kScanStep bytes at a time: counting up to
+  // kStackScanMax bytes in one go took ~7,000 cycles on the Mega (~2,500 on the Uno) out of
+  // the middle of the samples at 1 kHz.
+  if (!g_scan) g_scan = &__heap_start;
+  if (!g_counted) {
+    g_counted = true;
+    while (g_scan) stack_scan_step();
+  }
+  return g_stack_free;
 }
 
+__attribute__((noinline)) void stack_scan_step() {
+  const uint8_t* p = g_scan;
+  if (!p) return;
+  const uint8_t* const base = &__heap_start;
+  const uint8_t* end = reinterpret_cast<const uint8_t*>(SP);
+  if (end > base + kStackScanMax) end = base + kStackScanMax;
+  const uint8_t* const step_end = p + kScanStep;
+  while (p < end && p < step_end && *p == kPaint) ++p;
+  if (p == step_end && p < end) {
+    g_scan = p;  // all painted so far: on at the next call
+    return;
+  }
+  const uint16_t n = static_cast<uint16_t>(p - base);
+  if (n < g_stack_free) g_stack_free = n;  // (the paint only wears away)
+  g_scan = nullptr;
+}
 
 void clock_init() {
   TCCR1A = 0;

@@ -16,9 +16,13 @@ uint8_t overflows8();
 
 // Least free RAM since boot: bytes between the end of .bss and the stack that the stack has
 // never reached (RAM is painted with a pattern at reset), counted up to kStackScanMax: that
-// value means at least as much (the Uno's whole stack region is smaller).
+// value means at least as much (the Uno's whole stack region is smaller). Counted at the
+// first call; later calls return the latest count and start the next, which the main loop
+// carries on a few bytes at a time with stack_scan_step() (so a count is at most about one
+// call old).
 constexpr uint16_t kStackScanMax = 1024;
 uint16_t stack_free();
+void stack_scan_step();
 
 // Benchmark probes: the emulator times the cycles between a probe's start and end write to
 // GPIOR0 (docs/emulator.md). Two cycles each on the board, harmless without an emulator.
