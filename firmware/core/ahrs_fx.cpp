@@ -353,9 +353,10 @@ __attribute__((noinline)) void dt_changed(AhrsFx* s, uint16_t dt) {
   s->kdt = static_cast<uint16_t>(shr_u32(k0, sh));         // rpc dt / 2 2^S 2^16
   // beta dt 2^31 -> 2^(31 + 16 - sh) = 2^(S + 17)
   uint32_t bdt = shl_u32(mulhi_u32_u16(s->beta_us_q16, dt), static_cast<uint8_t>(16 - sh));
-  // A gain needs no 24 significant bits: in [2^23, 2^24), where the defaults land at every
-  // rate, bdt is rounded to a multiple of 256 (a relative change below 2^-16), so that the
-  // AVR multiplies u by its middle word alone (mulhi_round_sub)
+  // A gain needs no 24 significant bits: in [2^23, 2^24), where the defaults land at 100,
+  // 125, 200, 250, 500 and 1000 Hz (not at 333 or 167 Hz: bdt spans an octave with kdt),
+  // bdt is rounded to a multiple of 256 (a relative change below 2^-16), so that the AVR
+  // multiplies u by its middle word alone (mulhi_round_sub)
   if (bdt >= (1ul << 23) && bdt < (1ul << 24)) bdt = (bdt + 128u) & ~static_cast<uint32_t>(0xFF);
   s->bdt = bdt;
   s->zdt = mulhi_u32_u16(s->zeta_us_q16, dt);
