@@ -125,7 +125,9 @@ def test_commands_leave_stack_headroom_and_the_filter_running(sim_run, tmp_path,
     # (a stack that ran into .bss once corrupted the filter's state here).
     script = (b"get config\nset rate 100\nsave\nget cal accel-row 1\n"
               b"cal accel-row 1 0.0 1.0 0.0\nrestore\n")
-    run = _run(sim_run, tmp_path, script, board=board, seconds=2.5)
+    # 3.5 s: a STATUS reports the stack count the one before it started (docs/protocol.md),
+    # so the last of the three after the commands has counted all they used
+    run = _run(sim_run, tmp_path, script, board=board, seconds=3.5)
     status = [m for m in run.messages if m.name == "STATUS"]
     assert min(m.stack_free for m in status) >= 100
     att = [m for m in run.messages if m.name == "ATTITUDE"]
