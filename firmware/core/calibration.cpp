@@ -99,7 +99,7 @@ static_assert(__builtin_offsetof(Calibration, accel) == C_ACCEL_M &&
 void calibration_apply(const Calibration& c, const CalibrationCounts& k, int16_t accel[3],
                        int16_t gyro[3], int16_t mag[3]) {
 #if defined(__AVR__)
-  fx_avr_calibrate(&c, &k, accel, gyro, mag);
+  fx_avr_calibrate(&c, &k, accel, gyro);
 #else
   int16_t v[3];
   for (uint8_t i = 0; i < 3; ++i) v[i] = sat16(static_cast<int32_t>(accel[i]) - k.accel_offset[i]);
@@ -112,8 +112,8 @@ void calibration_apply(const Calibration& c, const CalibrationCounts& k, int16_t
     }
     gyro[r] = sat16(g);
   }
-  if (mag) calibration_apply_field(c, k, mag);
 #endif
+  if (mag) calibration_apply_field(c, k, mag);
 }
 
 void calibration_apply_field(const Calibration& c, const CalibrationCounts& k, int16_t mag[3]) {

@@ -130,8 +130,8 @@ gyro_row:
 .size gyro_row, .-gyro_row
 
 ; void fx_avr_calibrate(const Calibration* c, const CalibrationCounts* k, int16_t accel[3],
-;                       int16_t gyro[3], int16_t mag[3]): calibration_apply (mag may be
-;                       null: the field is left out)
+;                       int16_t gyro[3]): calibration_apply but for the field
+;                       (fx_avr_calibrate_field)
 .global fx_avr_calibrate
 .type fx_avr_calibrate, @function
 fx_avr_calibrate:
@@ -141,17 +141,6 @@ fx_avr_calibrate:
   movw  r8, r22                 ; k
   movw  r10, r20                ; accel
   movw  r12, r18                ; gyro
-  ; the field, unless mag is null
-  movw  r28, r16                ; Y = mag
-  cp    r16, ZERO
-  cpc   r17, ZERO
-  breq  1f
-  movw  r30, r22
-  adiw  r30, K_MOFF             ; Z = mag_offset
-  movw  r26, r24
-  adiw  r26, C_MAG_M            ; X = the soft-iron matrix
-  rcall cal_vec
-1:
   ; the accelerometer
   movw  r28, r10
   movw  r30, r8

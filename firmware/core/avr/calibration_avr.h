@@ -19,7 +19,7 @@ struct Calibration;
 struct CalibrationCounts;
 }
 extern "C" void fx_avr_calibrate(const fx::Calibration* c, const fx::CalibrationCounts* k,
-                                 int16_t* accel, int16_t* gyro, int16_t* mag);
+                                 int16_t* accel, int16_t* gyro);
 extern "C" void fx_avr_calibrate_field(const fx::Calibration* c, const fx::CalibrationCounts* k,
                                        int16_t* mag);
 #endif
