@@ -347,6 +347,7 @@ int board_create(board_t *b, const emu_options_t *opt, char *err, size_t errlen)
 			whoami = b->faults.f[i].value;
 	mpu9250_init(&b->mpu, MPU9250_I2C_ADDR | opt->ad0, whoami, &b->feed, &b->log,
 		opt->rows_timing);
+	b->mpu.clock_ppm = opt->mpu_clock_ppm;
 	ak8963_init(&b->ak, opt->asa, &b->feed, &b->log, ak_on_bus, &b->mpu);
 
 	/* wiring */

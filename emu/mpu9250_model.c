@@ -77,12 +77,13 @@ static avr_cycle_count_t sample_period(const mpu9250_t *m)
 {
 	uint8_t dlpf = m->regs[MPU_CONFIG] & MPU_DLPF_CFG_MASK;
 	uint8_t fchoice_b = m->regs[MPU_GYRO_CONFIG] & MPU_FCHOICE_B_MASK;
-	avr_cycle_count_t f = m->avr->frequency;
+	double f = m->avr->frequency * (1.0 + m->clock_ppm * 1e-6);
 
-	/* Register 25: SMPLRT_DIV acts only with the 1 kHz DLPF paths */
+	/* Register 25: SMPLRT_DIV acts only with the 1 kHz DLPF paths; the chip's clock is
+	   off nominal by clock_ppm (the datasheet allows +-1% over temperature) */
 	if (fchoice_b == 0 && dlpf >= 1 && dlpf <= 6)
-		return f / 1000 * (1 + (avr_cycle_count_t)m->regs[MPU_SMPLRT_DIV]);
-	return f / 8000;
+		return (avr_cycle_count_t)(f / 1000 * (1 + m->regs[MPU_SMPLRT_DIV]) + 0.5);
+	return (avr_cycle_count_t)(f / 8000 + 0.5);
 }
 
 static void schedule(mpu9250_t *m, int restart)

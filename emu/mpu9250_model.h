@@ -58,6 +58,7 @@ typedef struct mpu9250_t {
 	uint8_t whoami;		/* WHO_AM_I value (fault whoami=0xNN) */
 	int absent;		/* fault mpu-absent: NACK everything */
 	int rows_timing;
+	int clock_ppm;		/* sample clock against nominal (--mpu-clock) */
 
 	uint8_t regs[MPU_N_REGS];
 	uint8_t ptr;		/* register address counter */

@@ -13,7 +13,8 @@ static const char usage[] =
 	"                   [--input FILE|-] [--timing odr|rows]\n"
 	"                   [--uart-out FILE] [--uart-in FILE] [--model-log FILE]\n"
 	"                   [--pty] [--pty-link PATH] [--pty-idle S]\n"
-	"                   [--realtime] [--ad0 0|1] [--asa X,Y,Z] [--fault SPEC]... [--trace]\n"
+	"                   [--realtime] [--ad0 0|1] [--asa X,Y,Z] [--mpu-clock PPM]\n"
+	"                   [--fault SPEC]... [--trace]\n"
 	"one of --elf and --bootloader at least; --pty-link implies --pty\n"
 	"faults: mpu-absent, ak-absent, ak-lost@T, whoami=0xNN, stuck@T, reset@T\n"
 	"see docs/emulator.md\n";
@@ -60,6 +61,7 @@ int options_parse(emu_options_t *o, int argc, char **argv)
 		{ "realtime", no_argument, 0, 'r' },
 		{ "ad0", required_argument, 0, 'a' },
 		{ "asa", required_argument, 0, 'A' },
+		{ "mpu-clock", required_argument, 0, 'C' },
 		{ "fault", required_argument, 0, 'f' },
 		{ "trace", no_argument, 0, 't' },
 		{ "help", no_argument, 0, 'h' },
@@ -112,6 +114,14 @@ int options_parse(emu_options_t *o, int argc, char **argv)
 			if (parse_asa(optarg, o->asa))
 				return fail("bad --asa '%s' (three bytes X,Y,Z)", optarg);
 			break;
+		case 'C': {
+			long ppm = strtol(optarg, &end, 10);
+
+			if (end == optarg || *end || ppm < -20000 || ppm > 20000)
+				return fail("bad --mpu-clock '%s' (ppm, -20000 to 20000)", optarg);
+			o->mpu_clock_ppm = (int)ppm;
+			break;
+		}
 		case 'f':
 			if (faults_add(&o->faults, optarg, err, sizeof(err)))
 				return fail("%s", err);

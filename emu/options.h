@@ -24,6 +24,7 @@ typedef struct emu_options_t {
 	double pty_idle_s;	/* with --seconds 0: end once closed that long; 0 never */
 	int realtime;
 	int ad0;
+	int mpu_clock_ppm;	/* --mpu-clock: the MPU-9250's sample clock, ppm off nominal */
 	uint8_t asa[3];
 	faults_t faults;
 	int trace;

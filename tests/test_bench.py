@@ -18,6 +18,10 @@ def test_bench_uno_json(emulator):
             c = r[key][call]
             assert 0 < c["min"] <= c["median"] <= c["max"]
     assert r["float_cycles"]["update9"]["median"] > r["cycles"]["update9"]["median"]
+    # dt alternating as a board's: the constants of both intervals stay cached (a loose
+    # bound; recomputing them on every sample costs ~340 cycles)
+    board_dt = r["cycles_board_dt"]["update9"]["median"]
+    assert board_dt < r["cycles"]["update9"]["median"] + 150
     assert 0 < r["flash_bytes"] <= 32256 and 0 < r["ram_bytes"] < 2048
     # (a loose bound: the reads run in the background, firmware/README.md; 1 kHz measured)
     assert r["max_rate_hz"] in (500, 1000)
@@ -32,7 +36,8 @@ def test_bench_uno_json(emulator):
 def test_mega_starts_at_1khz_without_a_drop(emulator):
     """Missed samples count from the first sample read after the reads are armed. The
     Mega's start at 1 kHz puts a data-ready inside the arming (the emulated timing is
-    deterministic): that one starts no read, and STATUS once counted it as dropped."""
-    t = rate_trial("mega2560", 1000, seconds=1.2)
+    deterministic, with the MPU-9250's clock at nominal): that one starts no read, and
+    STATUS once counted it as dropped."""
+    t = rate_trial("mega2560", 1000, seconds=1.2, mpu_clock_ppm=0)
     assert t["applied"] and t["sample_cycles"]["count"] > 1000
     assert t["dropped"] == 0

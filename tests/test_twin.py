@@ -242,7 +242,9 @@ def edge_vectors():
     shift to Q30 by whole bytes) and at 500 and 200 Hz (a shift of 7 and 6 bits: left
     into a fifth byte, which is then dropped). (Its +-2^30 clamp, 16384 counts, is out
     of reach: the correction, at most 2 beta = 115 deg/s = 15,000 counts at +-250 deg/s, can
-    never hold an attitude against that much.)"""
+    never hold an attitude against that much.) The first part's dt alternates between two
+    values, as a board's do, with a third now and then: the dt constants' two slots, flipped
+    and replaced."""
     cfg = twin.TwinSettings(gyro_fs=0)
     _, g, a, m = counts("static", 15.0, cfg, errors=SensorErrors.ideal())
     n = len(g)
@@ -252,7 +254,9 @@ def edge_vectors():
     gg = np.concatenate([g, np.zeros((500, 3), int), rail, spin, spin[:2000], spin[:2000]])
     aa = np.concatenate([a, np.tile(a[0], (500 + 300 + 7000, 1))])
     mm = np.concatenate([m, vertical, np.tile(m[0], (300 + 7000, 1))])
-    dt = np.concatenate([np.full(n + 500, DT_US), np.full(300, 100_000),
+    board = DT_US + 13 + np.arange(n + 500) % 2
+    board[::37] += 3
+    dt = np.concatenate([board, np.full(300, 100_000),
                          np.full(3000, 65_535), np.full(1000, 1000), np.full(1000, 250),
                          np.full(1000, 2000), np.full(1000, 5000)])
     valid = np.ones(len(gg), bool)

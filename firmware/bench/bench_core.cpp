@@ -2,7 +2,9 @@
 // and fx::ahrs_fx_angles on the canned samples of bench_samples.h (zeta and distortion
 // compensation on, the default settings) and brackets each call with GPIOR0 probe writes,
 // (id << 1) | 1 before and id << 1 after, which the emulator counts (docs/emulator.md):
-//   id 1 = update, 9-DOF;  id 2 = update, 6-DOF (field invalid);  id 3 = angles.
+//   id 1 = update, 9-DOF;  id 2 = update, 6-DOF (field invalid);  id 3 = angles;
+//   id 4 = update, 9-DOF, with dt alternating between two values, as a board's do (its
+//   MPU-9250's clock against the microsecond clock; here 10013 and 10014 us).
 // Two passes over the samples, then it sleeps with interrupts off (the emulator stops).
 // Build: make -C firmware/bench BOARD=uno; run: python3 firmware/bench/run_bench.py
 #include <avr/interrupt.h>
@@ -19,13 +21,15 @@
 int main() {
   fx::AhrsFxSettings cfg;
   fx::ahrs_fx_default_settings(&cfg);
-  fx::AhrsFx f9, f6;
+  fx::AhrsFx f9, f6, f9b;
   fx::ahrs_fx_init(&f9, &cfg);
   fx::ahrs_fx_init(&f6, &cfg);
+  fx::ahrs_fx_init(&f9b, &cfg);
   fx::ImuRaw raw;
   load_bench_sample(0, &raw);
   fx::ahrs_fx_update(&f9, raw, BENCH_DT_US);
   fx::ahrs_fx_update(&f6, raw, BENCH_DT_US);
+  fx::ahrs_fx_update(&f9b, raw, BENCH_DT_US);
   int32_t ypr[3];
   volatile int32_t sink = 0;
   for (uint8_t pass = 0; pass < 2; ++pass) {
@@ -34,6 +38,9 @@ int main() {
       PROBE_START(1);
       fx::ahrs_fx_update(&f9, raw, BENCH_DT_US);
       PROBE_END(1);
+      PROBE_START(4);
+      fx::ahrs_fx_update(&f9b, raw, BENCH_DT_US + 13u + (i & 1u));
+      PROBE_END(4);
       raw.mag_valid = false;
       PROBE_START(2);
       fx::ahrs_fx_update(&f6, raw, BENCH_DT_US);

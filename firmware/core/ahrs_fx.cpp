@@ -164,12 +164,16 @@ FX_AT(AhrsFx, q_q30, S_Q);
 FX_AT(AhrsFx, gyro_bias_q16, S_BIAS);
 FX_AT(AhrsFx, gyro_resid_q16, S_GRESID);
 FX_AT(AhrsFx, p_resid, S_PRESID);
-FX_AT(AhrsFx, kdt, S_KDT);
-FX_AT(AhrsFx, bdt, S_BDT);
-FX_AT(AhrsFx, zdt, S_ZDT);
-FX_AT(AhrsFx, out_round, S_OUT_ROUND);
-FX_AT(AhrsFx, out_shift, S_OUT_SHIFT);
-FX_AT(AhrsFx, p_max, S_P_MAX);
+FX_AT(AhrsFx, dtc, S_DTC);
+FX_AT(AhrsFx, dt_slot, S_DT_SLOT);
+FX_AT(AhrsFxDt, dt_us, D_DT_US);
+FX_AT(AhrsFxDt, kdt, D_KDT);
+FX_AT(AhrsFxDt, bdt, D_BDT);
+FX_AT(AhrsFxDt, zdt, D_ZDT);
+FX_AT(AhrsFxDt, out_round, D_OUT_ROUND);
+FX_AT(AhrsFxDt, out_shift, D_OUT_SHIFT);
+FX_AT(AhrsFxDt, p_max, D_P_MAX);
+static_assert(sizeof(AhrsFxDt) == DTC_SIZE, "AhrsFxDt size (core/avr/ahrs_fx_avr.h)");
 FX_AT(Work, q, K_Q);
 FX_AT(Work, r, K_R);
 FX_AT(Work, a, K_A);
@@ -190,14 +194,13 @@ FX_AT(AhrsFx, zeta_on, S_ZETA_ON);
 FX_AT(AhrsFx, gyro_us_q16, S_GYRO_US);
 FX_AT(AhrsFx, beta_us_q16, S_BETA_US);
 FX_AT(AhrsFx, zeta_us_q16, S_ZETA_US);
-FX_AT(AhrsFx, dt_us, S_DT_US);
 static_assert(F_INIT == kAhrsInitialising && F_MAG_UNUSED == kAhrsMagUnused &&
                   F_ACCEL_REJ == kAhrsAccelRejected && F_UNALIGNED == kAhrsHeadingUnaligned &&
                   F_GYRO_SAT == kAhrsGyroSaturated && F_ACCEL_SAT == kAhrsAccelSaturated &&
                   F_DT_CLAMPED == kAhrsDtClamped && !(FUSE_SLOW & 0x7F),
               "the flags of core/avr/ahrs_fx_avr.h");
 #undef FX_AT
-static_assert(sizeof(AhrsFx) == 87, "AhrsFx size (ahrs_fx.h)");
+static_assert(sizeof(AhrsFx) == 107, "AhrsFx size (ahrs_fx.h)");
 #endif
 
 // R(q) from the Q15 quaternion. Products qa qb, then each entry 2 (P1 -+ P2) or
@@ -270,9 +273,10 @@ __attribute__((noinline)) void field_terms(Work* k) {
 // The per-axis p: rate (counts, sigma-delta) times kdt plus the gradient, rounded to
 // int16 with its residue carried (sigma-delta). i = 0 is the scalar part (gradient only).
 __attribute__((noinline)) uint8_t increment(AhrsFx* s, Work* k, const int16_t gyro[3]) {
+  const AhrsFxDt& d = s->dtc[s->dt_slot];
   uint8_t clamped = 0;
   for (uint8_t i = 0; i < 4; ++i) {
-    int32_t t = s->p_resid[i] - mulhi_round_s16_u32(k->u[i], s->bdt);  // (43)
+    int32_t t = s->p_resid[i] - mulhi_round_s16_u32(k->u[i], d.bdt);  // (43)
     if (i > 0) {
       // (49): rate = counts - bias, to whole counts with the residue carried
       const int32_t bias = s->gyro_bias_q16[i - 1];
@@ -281,15 +285,15 @@ __attribute__((noinline)) uint8_t increment(AhrsFx* s, Work* k, const int16_t gy
       const int32_t carry = (acc + 32768) >> 16;
       const int16_t rate = sat16(static_cast<int32_t>(gyro[i - 1]) - hi16(bias) + carry);
       s->gyro_resid_q16[i - 1] = static_cast<int16_t>(acc - carry * 65536L);
-      t += mul_su(rate, s->kdt);  // (12): omega dt / 2, in p units with 16 fraction bits
+      t += mul_su(rate, d.kdt);  // (12): omega dt / 2, in p units with 16 fraction bits
     }
     int32_t p = (t + 0x8000) >> 16;
     // At most 0.5 rad per axis and step: the first-order step (13) means nothing beyond.
-    if (p >= s->p_max) {
-      p = s->p_max;
+    if (p >= d.p_max) {
+      p = d.p_max;
       clamped = 1;
-    } else if (p <= -s->p_max) {
-      p = -s->p_max;
+    } else if (p <= -d.p_max) {
+      p = -d.p_max;
       clamped = 1;
     }
     k->p[i] = static_cast<int16_t>(p);
@@ -306,6 +310,7 @@ __attribute__((noinline)) uint8_t increment(AhrsFx* s, Work* k, const int16_t gy
 #if !defined(__AVR__)
 const uint16_t kSigns = 0x428E;
 __attribute__((noinline)) void integrate(AhrsFx* s, Work* k) {
+  const AhrsFxDt& c = s->dtc[s->dt_slot];
   uint16_t signs = kSigns;
   for (uint8_t i = 0; i < 4; ++i) {
     int16_t t[4];
@@ -314,7 +319,7 @@ __attribute__((noinline)) void integrate(AhrsFx* s, Work* k) {
       t[j] = (signs & 1) ? static_cast<int16_t>(-v) : v;
     }
     const int32_t d = dot4(k->q, t);
-    s->q_q30[i] += s->out_shift < 0 ? d * 2 : shr_n(d + s->out_round, static_cast<uint8_t>(s->out_shift));
+    s->q_q30[i] += c.out_shift < 0 ? d * 2 : shr_n(d + c.out_round, static_cast<uint8_t>(c.out_shift));
   }
   normalize_q(s->q_q30);
 }
@@ -337,11 +342,11 @@ FX_INLINE uint32_t shl_u32(uint32_t x, uint8_t n) {  // modulo 2^32
   return x;
 }
 
-__attribute__((noinline)) void dt_changed(AhrsFx* s, uint16_t dt) {
+__attribute__((noinline)) void dt_changed(const AhrsFx* s, AhrsFxDt* d, uint16_t dt) {
 #if defined(__AVR__)
-  fx_avr_dt_changed(s, dt);
+  fx_avr_dt_changed(s, d, dt);
 #else
-  s->dt_us = dt;
+  d->dt_us = dt;
   const uint32_t k0 = mulhi_u32_u16(s->gyro_us_q16, dt);  // rpc dt 2^45
   uint8_t sh = 0;                                         // k0 >> sh < 2^16
   uint16_t top = static_cast<uint16_t>(k0 >> 16);
@@ -350,7 +355,7 @@ __attribute__((noinline)) void dt_changed(AhrsFx* s, uint16_t dt) {
     top >>= 8;
   }
   for (; top; top >>= 1) ++sh;
-  s->kdt = static_cast<uint16_t>(shr_u32(k0, sh));         // rpc dt / 2 2^S 2^16
+  d->kdt = static_cast<uint16_t>(shr_u32(k0, sh));         // rpc dt / 2 2^S 2^16
   // beta dt 2^31 -> 2^(31 + 16 - sh) = 2^(S + 17)
   uint32_t bdt = shl_u32(mulhi_u32_u16(s->beta_us_q16, dt), static_cast<uint8_t>(16 - sh));
   // A gain needs no 24 significant bits: in [2^23, 2^24), where the defaults land at 100,
@@ -358,13 +363,22 @@ __attribute__((noinline)) void dt_changed(AhrsFx* s, uint16_t dt) {
   // bdt is rounded to a multiple of 256 (a relative change below 2^-16), so that the AVR
   // multiplies u by its middle word alone (mulhi_round_sub)
   if (bdt >= (1ul << 23) && bdt < (1ul << 24)) bdt = (bdt + 128u) & ~static_cast<uint32_t>(0xFF);
-  s->bdt = bdt;
-  s->zdt = mulhi_u32_u16(s->zeta_us_q16, dt);
+  d->bdt = bdt;
+  d->zdt = mulhi_u32_u16(s->zeta_us_q16, dt);
   const int8_t out_shift = static_cast<int8_t>(15 - static_cast<int8_t>(sh));
-  s->out_shift = out_shift;
-  s->out_round = out_shift > 0 ? static_cast<int32_t>(1u << (out_shift - 1)) : 0;
-  s->p_max = sh >= 15 ? static_cast<int16_t>(1u << (29 - sh)) : static_cast<int16_t>(32767);
+  d->out_shift = out_shift;
+  d->out_round = out_shift > 0 ? static_cast<int32_t>(1u << (out_shift - 1)) : 0;
+  d->p_max = sh >= 15 ? static_cast<int16_t>(1u << (29 - sh)) : static_cast<int16_t>(32767);
 #endif
+}
+
+// This sample's constants: the cached ones of dt, or else the other slot's recomputed (the
+// two slots then hold the last two intervals)
+void select_dt(AhrsFx* s, uint16_t dt) {
+  if (s->dtc[s->dt_slot].dt_us == dt) return;
+  s->dt_slot ^= 1;
+  AhrsFxDt* d = &s->dtc[s->dt_slot];
+  if (d->dt_us != dt) dt_changed(s, d, dt);
 }
 
 // The initial orientation from one sample: the shortest rotation taking the measured
@@ -444,6 +458,10 @@ __attribute__((noinline)) uint8_t initialise(AhrsFx* s, const ImuRaw& raw, uint8
 
 }  // namespace
 
+#if defined(__AVR__)
+extern "C" void fx_select_dt(void* s, uint16_t dt) { select_dt(static_cast<AhrsFx*>(s), dt); }
+#endif
+
 void ahrs_fx_default_settings(AhrsFxSettings* c) {
   c->gyro_fs = 1;
   c->accel_fs = 1;
@@ -462,11 +480,12 @@ void ahrs_fx_init(AhrsFx* s, const AhrsFxSettings* c) {
   }
   for (uint8_t i = 0; i < 4; ++i) s->p_resid[i] = 0;
   s->flags = kAhrsInitialising;
-  s->dt_us = 0;
-  dt_changed(s, 0);
   s->gyro_us_q16 = gyro_us_q16_for(c->gyro_fs);
   s->beta_us_q16 = mulhi_u32_u16(kBetaC, c->beta_q16);
   s->zeta_us_q16 = mulhi_u32_u16(zeta_c_for(c->gyro_fs), c->zeta_q24);
+  dt_changed(s, &s->dtc[0], 0);
+  dt_changed(s, &s->dtc[1], 0);
+  s->dt_slot = 0;
   s->zeta_on = c->zeta_q24 != 0;
   // |f|^2 bounds in counts^2: (1 g -+ rejection)^2, 1 g = 16384 >> AFS_SEL counts
   const uint16_t lsb = static_cast<uint16_t>(16384u >> (c->accel_fs & 3u));
@@ -500,9 +519,8 @@ uint8_t ahrs_fx_update(AhrsFx* s, const ImuRaw& raw, uint32_t dt_us) {
   // All of what follows in one call of core/avr/ahrs_fx_avr.S, the same integers, but for
   // initialise(), which it leaves to the C++ with the sample's flags and mode. (The dt cache
   // may be refreshed a sample earlier than below: it is a function of dt alone.)
-  if (dt != s->dt_us && !(s->flags & kAhrsInitialising)) dt_changed(s, dt);
   Work k;
-  const uint8_t r = fx_avr_fuse(s, &k, &raw, flags);
+  const uint8_t r = fx_avr_fuse(s, &k, &raw, flags, dt);
   if (r == FUSE_COLD) {
     const uint8_t* sample = reinterpret_cast<const uint8_t*>(&k);
     return initialise(s, raw, sample[0], (sample[1] & FUSE_ACCEL) != 0, (sample[1] & FUSE_MAG) != 0);
@@ -528,7 +546,7 @@ uint8_t ahrs_fx_update(AhrsFx* s, const ImuRaw& raw, uint32_t dt_us) {
   Work k;
   for (uint8_t i = 0; i < 4; ++i) k.u[i] = 0;
   if (!accel_ok) flags |= kAhrsAccelRejected;
-  if (dt != s->dt_us) dt_changed(s, dt);
+  select_dt(s, dt);
   for (uint8_t i = 0; i < 4; ++i) k.q[i] = q30_to_q15(s->q_q30[i]);
   if (accel_ok) {
     unit3(raw.accel, true, k.a);                  // (24)
@@ -546,7 +564,7 @@ uint8_t ahrs_fx_update(AhrsFx* s, const ImuRaw& raw, uint32_t dt_us) {
   }
   if (s->zeta_on && (k.u[1] | k.u[2] | k.u[3])) {  // (47), (48): bias += zeta 2 u_v dt
     for (uint8_t i = 0; i < 3; ++i) {
-      int32_t b = s->gyro_bias_q16[i] + mulhi_round_s16_u32(k.u[i + 1], s->zdt);
+      int32_t b = s->gyro_bias_q16[i] + mulhi_round_s16_u32(k.u[i + 1], s->dtc[s->dt_slot].zdt);
       if (b > (1L << 30)) b = 1L << 30;
       if (b < -(1L << 30)) b = -(1L << 30);
       s->gyro_bias_q16[i] = b;

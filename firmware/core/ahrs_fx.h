@@ -66,7 +66,18 @@ struct AhrsFxSettings {
   int32_t declination_deg_q16;
 };
 
-// The whole filter state; the caller owns it (87 bytes on AVR).
+// The constants of one sample interval, from dt alone (ahrs_fx.cpp, dt_changed).
+struct AhrsFxDt {
+  uint16_t dt_us;
+  uint16_t kdt;       // gyro count -> p units, Q16
+  uint32_t bdt;       // beta dt 2^(S + 17)
+  uint32_t zdt;       // bias gain
+  int32_t out_round;  // rounding constant of the shift below
+  int8_t out_shift;   // S - 15
+  int16_t p_max;      // 0.5 rad in p units (or the int16 limit)
+};
+
+// The whole filter state; the caller owns it (107 bytes on AVR).
 struct AhrsFx {
   int32_t q_q30[4];
   int32_t gyro_bias_q16[3];
@@ -81,14 +92,11 @@ struct AhrsFx {
   uint32_t accel_hi;
   int32_t declination_deg_q16;
   bool zeta_on;
-  // Cached per dt (recomputed when dt changes): see ahrs_fx.cpp, dt_changed.
-  uint16_t dt_us;
-  uint16_t kdt;       // gyro count -> p units, Q16
-  uint32_t bdt;       // beta dt 2^(S + 17)
-  uint32_t zdt;       // bias gain
-  int32_t out_round;  // rounding constant of the shift below
-  int8_t out_shift;   // S - 15
-  int16_t p_max;      // 0.5 rad in p units (or the int16 limit)
+  // The constants of the last two sample intervals: a board's intervals alternate between
+  // two values (the MPU-9250's clock against the microsecond clock); dtc[dt_slot] is
+  // this sample's.
+  AhrsFxDt dtc[2];
+  uint8_t dt_slot;
 };
 
 void ahrs_fx_default_settings(AhrsFxSettings* settings);

@@ -41,6 +41,8 @@ from .settings_image import (RATES_HZ, Settings, command_lines, eeprom_contents,
                              elf_with_eeprom, encode)
 
 PROBES = {"1": "update9", "2": "update6", "3": "angles"}
+# bench_core.elf's probe 4: update9 with dt alternating between two values, as a board's
+PROBE_BOARD_DT = "4"
 PROBE_UPDATE, PROBE_SAMPLE = "10", "11"
 BENCH_SECONDS = 5.0  # the bench programs halt after ~1.5 emulated s
 TRIAL_SECONDS = 2.5  # per rate: the command, then two STATUS frames at the new rate
@@ -49,6 +51,9 @@ TRIAL_RATES_HZ = tuple(r for r in RATES_HZ if r >= 100)  # 100, 125, 200, 250, 5
 # (40-byte frames, docs/status.md). Faster, the line and not the CPU would set the limit.
 TRIAL_ATTITUDE_MAX_HZ = 200
 TRIAL_SCENARIO = "aerobatic"
+# The emulated MPU-9250's sample clock in the trials, against nominal (a real chip's is
+# within +-1%): sample intervals that are no whole number of microseconds, as on a board
+TRIAL_MPU_CLOCK_PPM = 1370
 
 
 def bench_elf(board: str, name: str) -> Path:
@@ -98,9 +103,11 @@ def firmware_size(board: str) -> dict:
 
 
 def rate_trial(board: str, rate_hz: int, seconds: float = TRIAL_SECONDS,
-               workdir: Path | None = None, scenario: str = TRIAL_SCENARIO) -> dict:
+               workdir: Path | None = None, scenario: str = TRIAL_SCENARIO,
+               mpu_clock_ppm: int = TRIAL_MPU_CLOCK_PPM) -> dict:
     """The firmware at rate_hz with RAW frames off and ATTITUDE at up to 200 Hz (every
-    ceil(rate / 200)-th sample), through `scenario` (9-DOF)."""
+    ceil(rate / 200)-th sample), through `scenario` (9-DOF), the MPU-9250's clock
+    mpu_clock_ppm off nominal."""
     b = lookup_board(board)
     with tempfile.TemporaryDirectory(prefix="fixahrs-bench-") as tmp:
         d = Path(workdir or tmp)
@@ -112,7 +119,7 @@ def rate_trial(board: str, rate_hz: int, seconds: float = TRIAL_SECONDS,
                                            ROW_RATE_HZ, output_rate_hz=rate_hz))
         exe = ensure_emulator()
         kw = dict(mcu=b.mcu, elf=ensure_firmware(b.name), seconds=seconds, input=rows,
-                  uart_out=d / f"uart-{rate_hz}.bin")
+                  uart_out=d / f"uart-{rate_hz}.bin", mpu_clock_ppm=mpu_clock_ppm)
         via = settings_method(exe)
         if via == "eeprom":
             image = d / f"eeprom-{rate_hz}.bin"
@@ -180,7 +187,8 @@ def max_rate(board: str, rates=TRIAL_RATES_HZ) -> tuple[int | None, list[dict]]:
 
 def run_bench(board: str) -> dict:
     b = lookup_board(board)
-    cycles = _named(core_probes(b.name))
+    core = core_probes(b.name)
+    cycles = _named(core)
     fcycles = _named(float_probes(b.name))
     best, trials = max_rate(b.name)
     at_100 = next((t for t in trials if t["rate_hz"] == 100), None)
@@ -192,6 +200,10 @@ def run_bench(board: str) -> dict:
         "float_cycles": {k: {s: v[s] for s in ("min", "median", "max")}
                          for k, v in fcycles.items()},
         "samples": cycles["update9"]["count"],
+        # the same updates with dt alternating 10013 / 10014 us, as a board's intervals do
+        "cycles_board_dt": {"update9": {s: int(core[PROBE_BOARD_DT][s])
+                                        for s in ("min", "median", "max")}}
+        if PROBE_BOARD_DT in core else None,
         "speedup_vs_float": {k: round(fcycles[k]["median"] / cycles[k]["median"], 2)
                              for k in cycles},
         **firmware_size(b.name),

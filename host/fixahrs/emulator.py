@@ -58,6 +58,7 @@ class EmuOptions:
     realtime: bool = False
     ad0: int | None = None
     asa: tuple[int, int, int] | None = None
+    mpu_clock_ppm: int = 0  # the MPU-9250's sample clock against nominal
     trace: bool = False
 
     def argv(self, exe: Path) -> list[str]:
@@ -79,6 +80,8 @@ class EmuOptions:
             args += ["--ad0", str(int(self.ad0))]
         if self.asa is not None:
             args += ["--asa", ",".join(str(int(a)) for a in self.asa)]
+        if self.mpu_clock_ppm:
+            args += ["--mpu-clock", str(int(self.mpu_clock_ppm))]
         if self.trace:
             args.append("--trace")
         return args

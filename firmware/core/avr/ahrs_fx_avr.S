@@ -179,7 +179,7 @@ correct_q:
   std   Y+\off+3, r0
 .endm
 
-; integrate_body (s r24:r25, k r22:r23) -> r24
+; integrate_body (s r24:r25, k r22:r23, the dt constants r20:r21) -> r24
 ; (42) q <- q + q (x) p, shifted to Q30, then the small-step renormalisation of
 ; normalize_q's first pass. Returns 1 (without renormalising) when |q|^2 - 1 is too large
 ; for it: the caller then runs normalize_q.
@@ -187,6 +187,7 @@ correct_q:
 integrate_body:
   movw  r28, r24                ; Y = s
   movw  r30, r22                ; Z = k
+  movw  r26, r20                ; X = the dt constants
   clr   ZERO
   ; acc0 r2-r5 (w'), acc1 r6-r9 (x'), acc2 r10-r13 (y'), acc3 r22-r25 (z')
   ; w
@@ -219,9 +220,8 @@ integrate_body:
   PTERM MSCC, r2, r3, r4, r5, 6          ; w' -= z p3
   ; to Q30 and into the state: each (acc + out_round) >> out_shift, or acc * 2 when
   ; out_shift < 0 (all four shifted together)
-  movw  r30, r28
-  adiw  r30, 63                 ; (ldd reaches 63 bytes)
-  ldd   r20, Z+S_OUT_SHIFT-63
+  movw  r30, r26                ; Z = the dt constants
+  ldd   r20, Z+D_OUT_SHIFT
   tst   r20
   brpl  1f
   SHL32 r2, r3, r4, r5
@@ -230,10 +230,10 @@ integrate_body:
   SHL32 r22, r23, r24, r25
   rjmp  4f
 1:
-  ldd   r16, Z+S_OUT_ROUND-63+0
-  ldd   r17, Z+S_OUT_ROUND-63+1
-  ldd   r18, Z+S_OUT_ROUND-63+2
-  ldd   r19, Z+S_OUT_ROUND-63+3
+  ldd   r16, Z+D_OUT_ROUND+0
+  ldd   r17, Z+D_OUT_ROUND+1
+  ldd   r18, Z+D_OUT_ROUND+2
+  ldd   r19, Z+D_OUT_ROUND+3
   ADD_ROUND r2, r3, r4, r5
   ADD_ROUND r6, r7, r8, r9
   ADD_ROUND r10, r11, r12, r13
@@ -1445,7 +1445,8 @@ pstep_sub:
   ret
 .size pstep_sub, .-pstep_sub
 
-; increment_body (s r24:r25, k r22:r23, gyro r20:r21, zeta r18) -> r24:
+; increment_body (s r24:r25, k r22:r23, gyro r20:r21, zeta r18, the dt constants
+; r16:r17) -> r24:
 ; the bias update (47), (48) when zeta and u_v != 0, then increment(): returns 1 when p
 ; was clamped.
 .type increment_body, @function
@@ -1454,6 +1455,7 @@ increment_body:
   movw  r28, r24                ; Y = s
   movw  r30, r22                ; Z = k
   movw  r6, r20                 ; gyro (X later)
+  movw  r8, r16                 ; the dt constants (until kdt)
   tst   r18
   brne  2f
   rjmp  1f
@@ -1462,9 +1464,8 @@ increment_body:
   brne  3f
   rjmp  1f
 3:
-  movw  r26, r28
-  subi  r26, lo8(-(S_ZDT))
-  sbci  r27, hi8(-(S_ZDT))
+  movw  r26, r8
+  adiw  r26, D_ZDT
   ld    r10, X+
   ld    r11, X+
   ld    r12, X+
@@ -1473,20 +1474,17 @@ increment_body:
   BIAS_STEP 1
   BIAS_STEP 2
 1:
-  movw  r26, r28
-  subi  r26, lo8(-(S_KDT))
-  sbci  r27, hi8(-(S_KDT))
+  movw  r26, r8
+  adiw  r26, D_P_MAX
+  ld    r16, X+
+  ld    r17, X
+  sbiw  r26, D_P_MAX + 1 - D_KDT
   ld    r8, X+                  ; kdt
   ld    r9, X+
-  ld    r10, X+                 ; bdt (S_BDT = S_KDT + 2)
+  ld    r10, X+                 ; bdt (D_BDT = D_KDT + 2)
   ld    r11, X+
   ld    r12, X+
   ld    r13, X
-  movw  r26, r28
-  subi  r26, lo8(-(S_P_MAX))
-  sbci  r27, hi8(-(S_P_MAX))
-  ld    r16, X+
-  ld    r17, X
   movw  r26, r6                 ; X = gyro
   movw  r6, r16                 ; p_max
   clr   r14
@@ -1684,6 +1682,7 @@ direction_body:
 #define ARG_MODE 7
 #define ARG_FLAGS 8
 #define ARG_CLAMPED 9
+#define ARG_DTC 10              ; word: &s->dtc[s->dt_slot]
 .macro ARG reg, off             ; reg = that byte of the frame (Z = SP)
   in    r30, 0x3D
   in    r31, 0x3E
@@ -1722,9 +1721,9 @@ direction_body:
   cpc   r5, r20
 .endm
 
-; uint8_t fx_avr_fuse(AhrsFx* s, Work* k, const ImuRaw* raw, uint8_t flags): one whole
-; ahrs_fx_update past its dt handling (flags holds kAhrsDtClamped when dt was clamped, and
-; s->dt_us is dt). The sample's flags: saturated channels, the |f|^2 window, the field's
+; uint8_t fx_avr_fuse(AhrsFx* s, Work* k, const ImuRaw* raw, uint8_t flags, uint16_t dt):
+; one whole ahrs_fx_update past its dt clamp (flags holds kAhrsDtClamped when dt was
+; clamped). The sample's flags: saturated channels, the |f|^2 window, the field's
 ; validity; then 0xFF, doing nothing, when the sample needs initialise() (the C++ runs it).
 ; Otherwise the stages, in one call (one register save instead of seven; no static
 ; storage): the Q15 q; with an accepted accelerometer the unit accelerometer, R(q) (all
@@ -1735,6 +1734,65 @@ direction_body:
 .type fx_avr_fuse, @function
 fx_avr_fuse:
   PUSH_ALL
+  ; this sample's dt constants, s->dtc[s->dt_slot]; unless initialising, when dt is not
+  ; theirs, the other slot's (the slot flips), else fx_select_dt (select_dt, ahrs_fx.cpp)
+1:
+  movw  r28, r24                ; Y = s
+  movw  r30, r24
+  subi  r30, lo8(-(S_DTC))
+  sbci  r31, hi8(-(S_DTC))      ; Z = dtc[0]
+  movw  r26, r30
+  adiw  r26, DTC_SIZE           ; X = dtc[1]
+  ldd   r0, Z+S_DT_SLOT-S_DTC
+  tst   r0
+  breq  2f
+  movw  r2, r26                 ; slot 1: Z = dtc[1], X = dtc[0]
+  movw  r26, r30
+  movw  r30, r2
+2:
+  ldd   r2, Z+D_DT_US
+  ldd   r3, Z+D_DT_US+1
+  cp    r2, r16
+  cpc   r3, r17
+  breq  4f                      ; the current slot's
+  ldd   r2, Y+S_FLAGS
+  sbrc  r2, 0                   ; F_INIT: as it is
+  rjmp  4f
+  ld    r2, X+
+  ld    r3, X
+  sbiw  r26, 1
+  cp    r2, r16
+  cpc   r3, r17
+  brne  3f
+  movw  r30, r28                ; the other slot's: it becomes the current one
+  subi  r30, lo8(-(S_DT_SLOT))
+  sbci  r31, hi8(-(S_DT_SLOT))
+  ldi   r19, 1
+  eor   r0, r19
+  st    Z, r0
+  movw  r30, r26
+  rjmp  4f
+3:
+  push  r18
+  push  r20
+  push  r21
+  push  r22
+  push  r23
+  push  r24
+  push  r25
+  movw  r22, r16
+  call  fx_select_dt
+  pop   r25
+  pop   r24
+  pop   r23
+  pop   r22
+  pop   r21
+  pop   r20
+  pop   r18
+  rjmp  1b
+4:
+  push  r31
+  push  r30
   push  r1                      ; clamped
   push  r18                     ; flags
   push  r18                     ; mode
@@ -1909,12 +1967,14 @@ fx_avr_fuse:
   ARGW  r20, r21, ARG_RAW            ; gyro is at raw
   ARG   r18, ARG_MODE
   andi  r18, FUSE_ZETA
+  ARGW  r16, r17, ARG_DTC
   call  increment_body
   in    r30, 0x3D
   in    r31, 0x3E
   std   Z+ARG_CLAMPED, r24
   ARGW  r24, r25, ARG_S
   ARGW  r22, r23, ARG_K
+  ARGW  r20, r21, ARG_DTC
   call  integrate_body
   lsr   r24                     ; FUSE_SLOW (bit 7) from bit 0
   ror   r24
@@ -1925,6 +1985,8 @@ fx_avr_fuse:
   breq  .Lout
   ori   r24, F_DT_CLAMPED
 .Lout:
+  pop   r0
+  pop   r0
   pop   r0
   pop   r0
   pop   r0
@@ -1981,12 +2043,14 @@ mulhi_uu:
   ret
 .size mulhi_uu, .-mulhi_uu
 
-; r18-r21 = the uint32 at Y+off, then r24-r27 = mulhi_uu of it and dt (r22:r23)
+; r18-r21 = the uint32 at s (r16:r17) + off, then r24-r27 = mulhi_uu of it and dt
+; (r22:r23)
 .macro MULHI_DT off
-  ldd   r18, Y+\off
-  ldd   r19, Y+\off+1
-  ldd   r20, Y+\off+2
-  ldd   r21, Y+\off+3
+  movw  r30, r16
+  ldd   r18, Z+\off
+  ldd   r19, Z+\off+1
+  ldd   r20, Z+\off+2
+  ldd   r21, Z+\off+3
   rcall mulhi_uu
 .endm
 ; the uint32 r24-r27 to Y+off
@@ -1997,19 +2061,21 @@ mulhi_uu:
   std   Y+\off+3, r27
 .endm
 
-; void fx_avr_dt_changed(AhrsFx* s, uint16_t dt): dt_changed (ahrs_fx.cpp)
-; Y = s + DT_BASE: the fields used are within ldd's 63 bytes
-#define DT_BASE 40
+; void fx_avr_dt_changed(const AhrsFx* s, AhrsFxDt* d, uint16_t dt): dt_changed
+; (ahrs_fx.cpp). Y = d, s in r16:r17.
 .global fx_avr_dt_changed
 .type fx_avr_dt_changed, @function
 fx_avr_dt_changed:
+  push  r16
+  push  r17
   push  r28
   push  r29
-  movw  r28, r24
-  adiw  r28, DT_BASE
-  std   Y+S_DT_US-DT_BASE, r22
-  std   Y+S_DT_US-DT_BASE+1, r23
-  MULHI_DT S_GYRO_US-DT_BASE    ; k0 = rpc dt 2^45
+  movw  r16, r24
+  movw  r28, r22
+  movw  r22, r20                ; dt
+  std   Y+D_DT_US, r22
+  std   Y+D_DT_US+1, r23
+  MULHI_DT S_GYRO_US            ; k0 = rpc dt 2^45
   clr   r20                     ; sh = the bit length of k0's high word
   mov   r21, r27
   tst   r21
@@ -2027,7 +2093,7 @@ fx_avr_dt_changed:
 3:
   ldi   r21, 15
   sub   r21, r20
-  std   Y+S_OUT_SHIFT-DT_BASE, r21  ; out_shift = 15 - sh
+  std   Y+D_OUT_SHIFT, r21  ; out_shift = 15 - sh
 4:                              ; kdt = k0 >> sh, whole bytes first
   cpi   r20, 8
   brlo  5f
@@ -2045,10 +2111,10 @@ fx_avr_dt_changed:
   dec   r20
   rjmp  5b
 6:
-  std   Y+S_KDT-DT_BASE, r24
-  std   Y+S_KDT-DT_BASE+1, r25
-  MULHI_DT S_BETA_US-DT_BASE    ; bdt = (beta_us dt >> 16) << (16 - sh), mod 2^32
-  ldd   r20, Y+S_OUT_SHIFT-DT_BASE
+  std   Y+D_KDT, r24
+  std   Y+D_KDT+1, r25
+  MULHI_DT S_BETA_US    ; bdt = (beta_us dt >> 16) << (16 - sh), mod 2^32
+  ldd   r20, Y+D_OUT_SHIFT
   inc   r20                     ; 16 - sh
 7:
   cpi   r20, 8
@@ -2076,12 +2142,12 @@ fx_avr_dt_changed:
   sbci  r27, 0xFF               ; (+ 128, as - 0xFFFFFF80)
   clr   r24
 13:
-  ST32  S_BDT-DT_BASE
-  MULHI_DT S_ZETA_US-DT_BASE    ; zdt
-  ST32  S_ZDT-DT_BASE
+  ST32  D_BDT
+  MULHI_DT S_ZETA_US    ; zdt
+  ST32  D_ZDT
   ; out_round = out_shift > 0 ? 1 << (out_shift - 1) : 0; p_max = 32767, or for
   ; out_shift 0, -1 (sh 15, 16) 1 << (29 - sh) = 0x4000, 0x2000
-  ldd   r20, Y+S_OUT_SHIFT-DT_BASE
+  ldd   r20, Y+D_OUT_SHIFT
   clr   r24
   clr   r25
   movw  r26, r24
@@ -2104,10 +2170,12 @@ fx_avr_dt_changed:
   rol   r25
   rjmp  10b
 12:
-  ST32  S_OUT_ROUND-DT_BASE
-  std   Y+S_P_MAX-DT_BASE, r22
-  std   Y+S_P_MAX-DT_BASE+1, r23
+  ST32  D_OUT_ROUND
+  std   Y+D_P_MAX, r22
+  std   Y+D_P_MAX+1, r23
   pop   r29
   pop   r28
+  pop   r17
+  pop   r16
   ret
 .size fx_avr_dt_changed, .-fx_avr_dt_changed

@@ -15,13 +15,17 @@
 #define S_ACCEL_LO 55    // uint32_t accel_lo
 #define S_ACCEL_HI 59    // uint32_t accel_hi
 #define S_ZETA_ON 67     // bool zeta_on
-#define S_DT_US 68       // uint16_t dt_us
-#define S_KDT 70         // uint16_t kdt
-#define S_BDT 72         // uint32_t bdt
-#define S_ZDT 76         // uint32_t zdt
-#define S_OUT_ROUND 80   // int32_t out_round
-#define S_OUT_SHIFT 84   // int8_t out_shift
-#define S_P_MAX 85       // int16_t p_max
+#define S_DTC 68        // AhrsFxDt dtc[2]
+#define DTC_SIZE 19
+#define S_DT_SLOT 106    // uint8_t dt_slot
+// fx::AhrsFxDt
+#define D_DT_US 0        // uint16_t dt_us
+#define D_KDT 2          // uint16_t kdt
+#define D_BDT 4          // uint32_t bdt
+#define D_ZDT 8          // uint32_t zdt
+#define D_OUT_ROUND 12   // int32_t out_round
+#define D_OUT_SHIFT 16   // int8_t out_shift
+#define D_P_MAX 17       // int16_t p_max
 
 // fx::ImuRaw
 #define RAW_GYRO 0      // int16_t gyro[3]
@@ -68,14 +72,17 @@ void fx_avr_rotation(void* k, uint8_t first_row);
 // unit_from_normalized(g, n, out) and unit3(in, negate, out) (0 for a zero vector)
 void fx_avr_unit_n(const int16_t* g, uint8_t n, int16_t* out);
 uint8_t fx_avr_unit3(const int16_t in[3], uint8_t negate, int16_t out[3]);
-// ahrs_fx_update past its dt handling, in one call (flags: kAhrsDtClamped or 0): the
+// ahrs_fx_update past its dt clamp, in one call (flags: kAhrsDtClamped or 0): the dt
+// constants (fx_select_dt when dt is not the current slot's, unless initialising); the
 // sample's flags, then FUSE_COLD when initialise() must run (nothing else done), else the
 // stages: the Q15 q; with the accelerometer accepted unit3(accel), rotation_rows, with a
 // field unit3(mag), the gradient terms (cross_into, radial_term, field_terms) and u
 // (normalize_n, unit_from_normalized); the bias update with zeta on, increment and
 // integrate. Returns the new flags, with FUSE_SLOW when normalize_q must finish |q| = 1.
-uint8_t fx_avr_fuse(void* s, void* k, const void* raw, uint8_t flags);
-// dt_changed(s, dt): the per-dt constants
-void fx_avr_dt_changed(void* s, uint16_t dt);
+uint8_t fx_avr_fuse(void* s, void* k, const void* raw, uint8_t flags, uint16_t dt);
+// select_dt(s, dt) (ahrs_fx.cpp), for fx_avr_fuse
+void fx_select_dt(void* s, uint16_t dt);
+// dt_changed(s, d, dt): the constants of dt into d
+void fx_avr_dt_changed(const void* s, void* d, uint16_t dt);
 }
 #endif
