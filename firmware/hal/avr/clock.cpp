@@ -88,7 +88,13 @@ uint32_t micros() {
   // the timer already wrapped.
   if ((TIFR1 & _BV(TOV1)) && ticks < 0x8000) ++ovf;
   SREG = sreg;
-  return (ovf << 15) | (ticks >> 1);
+  // (ovf << 15) | (ticks >> 1), written so that avr-gcc moves bytes instead of running a
+  // 15-step shift loop (~100 cycles a call, ~8 calls a sample): the words side by side, one
+  // shift right, and bit 16 of ovf back into bit 31
+  uint32_t t = (ovf << 16) | ticks;
+  t >>= 1;
+  if (ovf & 0x10000ul) t |= 0x80000000ul;
+  return t;
 }
 
 }  // namespace hal
