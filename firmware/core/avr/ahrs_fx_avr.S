@@ -1546,7 +1546,7 @@ increment_body:
 
 ; direction_body (k r24:r25): (44) u = (s, v) / |(s, v)| as in ahrs_fx_update: s (Q27)
 ; saturated to the Q29 range and times 4, normalize_n of (4 s, v), then unit_tail into u.
-; u is left as it is (0) when (s, v) = 0. All four values stay in registers: 4 s in
+; u = 0 when (s, v) = 0. All four values stay in registers: 4 s in
 ; r16-r19, v0 r20-r23, v1 r24-r27, v2 r2-r5; the words g into r6-r13.
 .type direction_body, @function
 direction_body:
@@ -1603,7 +1603,16 @@ direction_body:
   or    r30, r12
   or    r30, r13
   brne  3f
-  ret                           ; all zero: no correction
+  sbiw  r28, K_V - K_U          ; all zero: no correction, u = 0
+  st    Y+, ZERO
+  st    Y+, ZERO
+  st    Y+, ZERO
+  st    Y+, ZERO
+  st    Y+, ZERO
+  st    Y+, ZERO
+  st    Y+, ZERO
+  st    Y+, ZERO
+  ret
 3:
   clr   r14                     ; r
 4:
@@ -1887,18 +1896,10 @@ fx_avr_fuse:
   in    r31, 0x3E
   std   Z+ARG_FLAGS, r18
   std   Z+ARG_MODE, r19
-  ; u = 0; the Q15 q (s->q_q30 is at s, k->q at k)
+  ; the Q15 q (s->q_q30 is at s, k->q at k)
   ldd   r26, Z+ARG_K
   ldd   r27, Z+ARG_K+1
   movw  r30, r26
-  std   Z+K_U+0, ZERO
-  std   Z+K_U+1, ZERO
-  std   Z+K_U+2, ZERO
-  std   Z+K_U+3, ZERO
-  std   Z+K_U+4, ZERO
-  std   Z+K_U+5, ZERO
-  std   Z+K_U+6, ZERO
-  std   Z+K_U+7, ZERO
   ldi   r18, 4
 9:
   ld    r24, Y+
@@ -1927,8 +1928,20 @@ fx_avr_fuse:
   rjmp  10b
 13:
   ARG   r18, ARG_MODE
-  sbrs  r18, FUSE_ACCEL_BIT
+  sbrc  r18, FUSE_ACCEL_BIT
+  rjmp  14f
+  ARGW  r26, r27, ARG_K         ; no correction: u = 0
+  movw  r30, r26
+  std   Z+K_U+0, ZERO
+  std   Z+K_U+1, ZERO
+  std   Z+K_U+2, ZERO
+  std   Z+K_U+3, ZERO
+  std   Z+K_U+4, ZERO
+  std   Z+K_U+5, ZERO
+  std   Z+K_U+6, ZERO
+  std   Z+K_U+7, ZERO
   rjmp  1f
+14:
   ARGW  r24, r25, ARG_RAW
   adiw  r24, RAW_ACCEL
   ldi   r22, 1
