@@ -77,10 +77,11 @@ static avr_cycle_count_t sample_period(const mpu9250_t *m)
 {
 	uint8_t dlpf = m->regs[MPU_CONFIG] & MPU_DLPF_CFG_MASK;
 	uint8_t fchoice_b = m->regs[MPU_GYRO_CONFIG] & MPU_FCHOICE_B_MASK;
-	double f = m->avr->frequency * (1.0 + m->clock_ppm * 1e-6);
+	/* AVR cycles per cycle of the chip's clock, which runs clock_ppm fast (the
+	   datasheet allows +-1% over temperature) */
+	double f = m->avr->frequency / (1.0 + m->clock_ppm * 1e-6);
 
-	/* Register 25: SMPLRT_DIV acts only with the 1 kHz DLPF paths; the chip's clock is
-	   off nominal by clock_ppm (the datasheet allows +-1% over temperature) */
+	/* Register 25: SMPLRT_DIV acts only with the 1 kHz DLPF paths */
 	if (fchoice_b == 0 && dlpf >= 1 && dlpf <= 6)
 		return (avr_cycle_count_t)(f / 1000 * (1 + m->regs[MPU_SMPLRT_DIV]) + 0.5);
 	return (avr_cycle_count_t)(f / 8000 + 0.5);

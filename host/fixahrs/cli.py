@@ -181,6 +181,9 @@ def sim(
     field_ut: float = typer.Option(50.0, help="Geomagnetic field strength, uT."),
     inclination_deg: float = typer.Option(60.0, help="Field inclination, positive down."),
     declination_deg: float = typer.Option(0.0, help="Field declination, positive east."),
+    mpu_clock: int = typer.Option(0, "--mpu-clock", min=-20000, max=20000,
+                                  help="The MPU-9250's sample clock against nominal, ppm "
+                                  "(a chip's is within +-1 %): intervals as a board's."),
     input_file: Optional[Path] = typer.Option(
         None, "--input", help="Replay this recording (CSV, or a `fixahrs log` capture) "
         "instead of a scenario; --scenario, --seconds, --seed and the field are not used."),
@@ -212,7 +215,8 @@ def sim(
 
     cfg = SimConfig(board=board.value, scenario=scenario.value, seconds=seconds, seed=seed,
                     faults=tuple(fault), ideal=ideal, stream=stream,
-                    mag_field=MagField(field_ut, inclination_deg, declination_deg))
+                    mag_field=MagField(field_ut, inclination_deg, declination_deg),
+                    mpu_clock_ppm=mpu_clock)
     _emit(_jsonable(run_sim(cfg, out_csv=out, keep_dir=keep)), json_out, _sim_table)
 
 

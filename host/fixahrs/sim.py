@@ -51,6 +51,7 @@ class SimConfig:
     realtime: bool = False
     ad0: int | None = None
     asa: tuple[int, int, int] | None = None
+    mpu_clock_ppm: int = 0  # the MPU-9250's sample clock against nominal (--mpu-clock)
     uart_in: Path | None = None
     timeout_s: float | None = None
     elf: Path | None = None  # use this firmware instead of building build/<board>/fixahrs.elf
@@ -92,7 +93,8 @@ def simulate(cfg: SimConfig, workdir: Path) -> SimRun:
     opts = EmuOptions(mcu=b.mcu, elf=elf, seconds=cfg.seconds, timing=cfg.timing,
                       uart_out=workdir / "uart.bin", uart_in=cfg.uart_in,
                       model_log=workdir / "model.log", faults=tuple(cfg.faults),
-                      realtime=cfg.realtime, ad0=cfg.ad0, asa=cfg.asa)
+                      realtime=cfg.realtime, ad0=cfg.ad0, asa=cfg.asa,
+                      mpu_clock_ppm=cfg.mpu_clock_ppm)
     input_rows = None
     if cfg.stream:
         emu = run_emulator(opts, rows=rows, exe=exe, timeout_s=cfg.timeout_s)
