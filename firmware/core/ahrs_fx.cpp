@@ -325,12 +325,12 @@ __attribute__((noinline)) void integrate(AhrsFx* s, Work* k) {
 }
 #endif
 
-// The per-dt constants, recomputed only when dt changes: p is kept in units of 2^-S rad,
-// S = 30 - sh chosen so that one gyro count is 0.5..1 unit (kdt in [2^15, 2^16)). On a
-// real board dt alternates between two values (the MPU-9250's clock against the AVR's
-// microseconds), so this runs on most samples (on AVR as assembly, fx_avr_dt_changed,
-// ~200 cycles against ~520 for this C++): sh is the bit length of k0's high word (k0 <
-// 2^32, so sh <= 16).
+// The per-dt constants: p is kept in units of 2^-S rad, S = 30 - sh chosen so that one
+// gyro count is 0.5..1 unit (kdt in [2^15, 2^16)); sh is the bit length of k0's high word
+// (k0 < 2^32, so sh <= 16). A board's dt alternates between two values (the MPU-9250's
+// clock against the AVR's microseconds), so the state keeps two sets (select_dt) and this
+// runs only for a dt neither holds (on AVR as assembly, fx_avr_dt_changed, ~340 cycles
+// against ~520 for this C++).
 FX_INLINE uint32_t shr_u32(uint32_t x, uint8_t n) {
   for (; n >= 8; n = static_cast<uint8_t>(n - 8)) x >>= 8;
   for (; n; --n) x >>= 1;
@@ -517,8 +517,9 @@ uint8_t ahrs_fx_update(AhrsFx* s, const ImuRaw& raw, uint32_t dt_us) {
   }
 #if defined(__AVR__)
   // All of what follows in one call of core/avr/ahrs_fx_avr.S, the same integers, but for
-  // initialise(), which it leaves to the C++ with the sample's flags and mode. (The dt cache
-  // may be refreshed a sample earlier than below: it is a function of dt alone.)
+  // initialise(), which it leaves to the C++ with the sample's flags and mode. (It selects
+  // the dt constants before it knows whether initialise() runs, where the C++ below does
+  // not: they are a function of dt alone.)
   Work k;
   const uint8_t r = fx_avr_fuse(s, &k, &raw, flags, dt);
   if (r == FUSE_COLD) {

@@ -1691,7 +1691,8 @@ direction_body:
 #define ARG_MODE 7
 #define ARG_FLAGS 8
 #define ARG_CLAMPED 9
-#define ARG_DTC 10              ; word: &s->dtc[s->dt_slot]
+; (a word: &s->dtc[s->dt_slot], this sample's dt constants)
+#define ARG_DTC 10
 .macro ARG reg, off             ; reg = that byte of the frame (Z = SP)
   in    r30, 0x3D
   in    r31, 0x3E
