@@ -95,7 +95,7 @@ split_acc:
   subi  r16, 0xFF               ; + 1
   sbci  r17, 0xFF
 1:
-  MACC  r2, r3, r4, r5, r16, r17, r16, r17
+  SQACC r2, r3, r4, r5, r16, r17
   MACC  r6, r7, r8, r9, r16, r17, r18, r19
   ret
 .size split_acc, .-split_acc
@@ -341,7 +341,7 @@ integrate_body:
   clr   r2
   clr   r3
   movw  r4, r2
-  MACC  r2, r3, r4, r5, r16, r17, r16, r17
+  SQACC r2, r3, r4, r5, r16, r17
   ldi   r26, 0x80
   add   r2, r26
   adc   r3, ZERO
@@ -535,13 +535,13 @@ rotation_body:
   rcall q15_of_2x
   STORE_R 5                                         ; 2 (yz - wx)
 3:
-  MULSS r2, r3, r4, r5, r18, r19, r18, r19          ; xx
-  MULSS r6, r7, r8, r9, r20, r21, r20, r21          ; yy
+  SQSS  r2, r3, r4, r5, r18, r19          ; xx
+  SQSS  r6, r7, r8, r9, r20, r21          ; yy
   SUM_AB
   DIAG  8                                           ; 1 - 2 (xx + yy)
   tst   r14
   brne  4f
-  MULSS r10, r11, r12, r13, r22, r23, r22, r23      ; zz
+  SQSS  r10, r11, r12, r13, r22, r23      ; zz
   movw  r24, r6
   movw  r26, r8
   add   r24, r10
@@ -699,18 +699,18 @@ unit_round:
 .type unit_tail, @function
 unit_tail:
   movw  r16, r6
-  MULSS r2, r3, r4, r5, r16, r17, r16, r17
+  SQSS  r2, r3, r4, r5, r16, r17
   movw  r16, r8
-  MACC  r2, r3, r4, r5, r16, r17, r16, r17
+  SQACC r2, r3, r4, r5, r16, r17
   mov   r24, r14
   cpi   r24, 3
   brlo  unit_tail_sum
   movw  r16, r10
-  MACC  r2, r3, r4, r5, r16, r17, r16, r17
+  SQACC r2, r3, r4, r5, r16, r17
   cpi   r24, 4
   brlo  unit_tail_sum
   movw  r16, r12
-  MACC  r2, r3, r4, r5, r16, r17, r16, r17
+  SQACC r2, r3, r4, r5, r16, r17
 ; (entered here with sum g^2 already in r2-r5)
 unit_tail_sum:
   clt                           ; sum g^2 in [2^28, 2^32)
@@ -1164,8 +1164,8 @@ gradient_body:
   movw  r10, r24                ; hz
   movw  r16, r6
   movw  r18, r8
-  MULSS r2, r3, r4, r5, r16, r17, r16, r17
-  MACC  r2, r3, r4, r5, r18, r19, r18, r19
+  SQSS  r2, r3, r4, r5, r16, r17
+  SQACC r2, r3, r4, r5, r18, r19
   push  r10
   push  r11
   rcall sqrt_sub                ; bx = sqrt(hx^2 + hy^2)
@@ -1837,13 +1837,13 @@ fx_avr_fuse:
   movw  r30, r10                ; Z = raw
   ldd   r16, Z+RAW_ACCEL
   ldd   r17, Z+RAW_ACCEL+1
-  MULSS r2, r3, r4, r5, r16, r17, r16, r17
+  SQSS  r2, r3, r4, r5, r16, r17
   ldd   r16, Z+RAW_ACCEL+2
   ldd   r17, Z+RAW_ACCEL+3
-  MACC  r2, r3, r4, r5, r16, r17, r16, r17
+  SQACC r2, r3, r4, r5, r16, r17
   ldd   r16, Z+RAW_ACCEL+4
   ldd   r17, Z+RAW_ACCEL+5
-  MACC  r2, r3, r4, r5, r16, r17, r16, r17
+  SQACC r2, r3, r4, r5, r16, r17
   CP_F2 S_ACCEL_LO
   brlo  3f                      ; f2 < lo
   CP_F2 S_ACCEL_HI

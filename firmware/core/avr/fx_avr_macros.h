@@ -57,6 +57,40 @@
 .endm
 
 ; acc = x y (signed 16 x 16), a0 even.
+; the cross term of a square x^2, 2 xh xl 2^8, added to a1-a3: one multiply, doubled (its
+; sign, bit 16 of the doubled product, is the C that rol leaves)
+.macro SQ_CROSS a1, a2, a3, xl, xh
+  mulsu \xh, \xl
+  lsl   r0
+  rol   r1
+  sbc   \a3, ZERO
+  add   \a1, r0
+  adc   \a2, r1
+  adc   \a3, ZERO
+.endm
+
+; a0-a3 += x^2 (MACC with both factors x, 4 cycles fewer)
+.macro SQACC a0, a1, a2, a3, xl, xh
+  muls  \xh, \xh
+  add   \a2, r0
+  adc   \a3, r1
+  mul   \xl, \xl
+  add   \a0, r0
+  adc   \a1, r1
+  adc   \a2, ZERO
+  adc   \a3, ZERO
+  SQ_CROSS \a1, \a2, \a3, \xl, \xh
+.endm
+
+; a0-a3 = x^2 (MULSS with both factors x)
+.macro SQSS a0, a1, a2, a3, xl, xh
+  muls  \xh, \xh
+  movw  \a2, r0
+  mul   \xl, \xl
+  movw  \a0, r0
+  SQ_CROSS \a1, \a2, \a3, \xl, \xh
+.endm
+
 .macro MULSS a0, a1, a2, a3, xl, xh, yl, yh
   muls  \xh, \yh
   movw  \a2, r0
