@@ -244,7 +244,8 @@ def edge_vectors():
     of reach: the correction, at most 2 beta = 115 deg/s = 15,000 counts at +-250 deg/s, can
     never hold an attitude against that much.) The first part's dt alternates between two
     values, as a board's do, with a third now and then: the dt constants' two slots, flipped
-    and replaced."""
+    and replaced. Last, the field's length swept from 20 to 2,300 counts (the block shift's
+    byte, 24-bit and bit paths)."""
     cfg = twin.TwinSettings(gyro_fs=0)
     _, g, a, m = counts("static", 15.0, cfg, errors=SensorErrors.ideal())
     n = len(g)
@@ -256,9 +257,13 @@ def edge_vectors():
     mm = np.concatenate([m, vertical, np.tile(m[0], (300 + 7000, 1))])
     board = DT_US + 13 + np.arange(n + 500) % 2
     board[::37] += 3
+    sweep = np.rint(m[0] * np.geomspace(0.06, 7.0, 1500)[:, None]).astype(int)
+    gg = np.concatenate([gg, np.zeros((len(sweep), 3), int)])
+    aa = np.concatenate([aa, np.tile(a[0], (len(sweep), 1))])
+    mm = np.concatenate([mm, sweep])
     dt = np.concatenate([board, np.full(300, 100_000),
                          np.full(3000, 65_535), np.full(1000, 1000), np.full(1000, 250),
-                         np.full(1000, 2000), np.full(1000, 5000)])
+                         np.full(1000, 2000), np.full(1000, 5000), np.full(len(sweep), DT_US)])
     valid = np.ones(len(gg), bool)
     valid[:50] = False  # started without a field: unaligned, then aligned by initialise()
     return gg, aa, mm, valid, dt

@@ -840,9 +840,11 @@ unit3_body:
   clr   r24
   ret
 5:
+  cpi   r25, 0x04
+  brsh  6f                      ; mx >= 2^10 (an accelerometer's 1 g): a bit at a time
   cpi   r24, 0x40               ; whole bytes first: mx < 2^6 -> << 8
   cpc   r25, ZERO
-  brsh  6f
+  brsh  60f
   mov   r7, r6
   clr   r6
   mov   r9, r8
@@ -852,6 +854,47 @@ unit3_body:
   mov   r25, r24
   clr   r24
   ldi   r20, 8
+  rjmp  6f
+60:
+  ldi   r23, 0                  ; mx in [2^6, 2^10) (a field's counts): the shift n of
+                                ; 5..8 as a byte left, then k = 8 - n right, on 24 bits;
+                                ; k = the bit length of mx - 7
+  tst   r25
+  brne  61f
+  sbrc  r24, 7
+  inc   r23                     ; [2^7, 2^8): 1
+  rjmp  62f
+61:
+  ldi   r23, 2                  ; [2^8, 2^9): 2
+  sbrc  r25, 1
+  inc   r23                     ; [2^9, 2^10): 3
+62:
+  ldi   r20, 8
+  sub   r20, r23                ; n
+  clr   r26                     ; each word as hi:lo:0
+  clr   r27
+  clr   r21
+  rjmp  64f
+63:
+  asr   r7
+  ror   r6
+  ror   r26
+  asr   r9
+  ror   r8
+  ror   r27
+  asr   r11
+  ror   r10
+  ror   r21
+64:
+  subi  r23, 1
+  brcc  63b
+  mov   r7, r6                  ; the low 16 bits (the top byte is their sign)
+  mov   r6, r26
+  mov   r9, r8
+  mov   r8, r27
+  mov   r11, r10
+  mov   r10, r21
+  rjmp  7f
 6:
   sbrc  r25, 6
   rjmp  7f                      ; mx >= 2^14
