@@ -1701,7 +1701,47 @@ direction_body:
 18:
   mov   r30, r14                ; r > 0 (l = 0): shift all four by r - 1, then round
   dec   r30
-  SHR_FOUR r30, r16, r17, r18, r19, r20, r21, r22, r23, r24, r25, r26, r27, r2, r3, r4, r5
+  ; SHR_FOUR's whole bytes first, then 5..7 bits as 3..1 to the left into a fifth byte,
+  ; which is then dropped (the sign bytes in r6-r9), or up to 4 bits to the right
+71:
+  cpi   r30, 8
+  brlo  72f
+  SHR8  r16, r17, r18, r19
+  SHR8  r20, r21, r22, r23
+  SHR8  r24, r25, r26, r27
+  SHR8  r2, r3, r4, r5
+  subi  r30, 8
+  rjmp  71b
+72:
+  cpi   r30, 5
+  brlo  74f
+  SIGN_BYTE r6, r19
+  SIGN_BYTE r7, r23
+  SIGN_BYTE r8, r27
+  SIGN_BYTE r9, r5
+  subi  r30, 8
+73:
+  SHL40 r16, r17, r18, r19, r6
+  SHL40 r20, r21, r22, r23, r7
+  SHL40 r24, r25, r26, r27, r8
+  SHL40 r2, r3, r4, r5, r9
+  inc   r30
+  brne  73b
+  DROP_LOW r16, r17, r18, r19, r6
+  DROP_LOW r20, r21, r22, r23, r7
+  DROP_LOW r24, r25, r26, r27, r8
+  DROP_LOW r2, r3, r4, r5, r9
+  rjmp  75f
+74:
+  tst   r30
+  breq  75f
+  ASR32 r16, r17, r18, r19
+  ASR32 r20, r21, r22, r23
+  ASR32 r24, r25, r26, r27
+  ASR32 r2, r3, r4, r5
+  dec   r30
+  rjmp  74b
+75:
   ROUND_SAT r16, r17, r18, r19, r6, r7
   ROUND_SAT r20, r21, r22, r23, r8, r9
   ROUND_SAT r24, r25, r26, r27, r10, r11
