@@ -149,6 +149,26 @@ correct_q:
   mov   \a3, \e
 .endm
 
+; the four int32 a, b, c, d >>= k for k in 5..7 (arithmetic), as << (8 - k) into the sign
+; bytes ea..ed and the low byte dropped; n (r16-r31) holds k - 8 and is consumed
+.macro SHL_DROP_FOUR n, a0, a1, a2, a3, b0, b1, b2, b3, c0, c1, c2, c3, d0, d1, d2, d3, ea, eb, ec, ed
+  SIGN_BYTE \ea, \a3
+  SIGN_BYTE \eb, \b3
+  SIGN_BYTE \ec, \c3
+  SIGN_BYTE \ed, \d3
+86:
+  SHL40 \a0, \a1, \a2, \a3, \ea
+  SHL40 \b0, \b1, \b2, \b3, \eb
+  SHL40 \c0, \c1, \c2, \c3, \ec
+  SHL40 \d0, \d1, \d2, \d3, \ed
+  inc   \n
+  brne  86b
+  DROP_LOW \a0, \a1, \a2, \a3, \ea
+  DROP_LOW \b0, \b1, \b2, \b3, \eb
+  DROP_LOW \c0, \c1, \c2, \c3, \ec
+  DROP_LOW \d0, \d1, \d2, \d3, \ed
+.endm
+
 ; acc op= (r16:r17) p[off / 2] (Z = k)
 .macro PTERM op, a0, a1, a2, a3, off
   ldd   r18, Z+K_P+\off
@@ -244,22 +264,8 @@ integrate_body:
   brsh  5f
   ; out_shift 6 or 7 (500 Hz, 1 kHz at the default ranges): << (8 - n) into a sign byte,
   ; then the low byte dropped, 25 cycles a bit fewer than SHR_FOUR's loop
-  SIGN_BYTE r16, r5
-  SIGN_BYTE r17, r9
-  SIGN_BYTE r18, r13
-  SIGN_BYTE r19, r25
   subi  r20, 8                  ; -2 or -1
-6:
-  SHL40 r2, r3, r4, r5, r16
-  SHL40 r6, r7, r8, r9, r17
-  SHL40 r10, r11, r12, r13, r18
-  SHL40 r22, r23, r24, r25, r19
-  inc   r20
-  brne  6b
-  DROP_LOW r2, r3, r4, r5, r16
-  DROP_LOW r6, r7, r8, r9, r17
-  DROP_LOW r10, r11, r12, r13, r18
-  DROP_LOW r22, r23, r24, r25, r19
+  SHL_DROP_FOUR r20, r2, r3, r4, r5, r6, r7, r8, r9, r10, r11, r12, r13, r22, r23, r24, r25, r16, r17, r18, r19
   rjmp  4f
 5:
   SHR_FOUR r20, r2, r3, r4, r5, r6, r7, r8, r9, r10, r11, r12, r13, r22, r23, r24, r25
@@ -1715,22 +1721,8 @@ direction_body:
 72:
   cpi   r30, 5
   brlo  74f
-  SIGN_BYTE r6, r19
-  SIGN_BYTE r7, r23
-  SIGN_BYTE r8, r27
-  SIGN_BYTE r9, r5
   subi  r30, 8
-73:
-  SHL40 r16, r17, r18, r19, r6
-  SHL40 r20, r21, r22, r23, r7
-  SHL40 r24, r25, r26, r27, r8
-  SHL40 r2, r3, r4, r5, r9
-  inc   r30
-  brne  73b
-  DROP_LOW r16, r17, r18, r19, r6
-  DROP_LOW r20, r21, r22, r23, r7
-  DROP_LOW r24, r25, r26, r27, r8
-  DROP_LOW r2, r3, r4, r5, r9
+  SHL_DROP_FOUR r30, r16, r17, r18, r19, r20, r21, r22, r23, r24, r25, r26, r27, r2, r3, r4, r5, r6, r7, r8, r9
   rjmp  75f
 74:
   tst   r30
