@@ -28,9 +28,9 @@
   ror   \a0
 .endm
 
-; the four int32 a, b, c, d >>= n (arithmetic), n a register in r16-r31 (consumed):
-; whole bytes first, then bits
-.macro SHR_FOUR n, a0, a1, a2, a3, b0, b1, b2, b3, c0, c1, c2, c3, d0, d1, d2, d3
+; the four int32 a, b, c, d >>= 8 floor(n / 8) (arithmetic), n a register in r16-r31 left
+; holding n mod 8
+.macro SHR_FOUR_BYTES n, a0, a1, a2, a3, b0, b1, b2, b3, c0, c1, c2, c3, d0, d1, d2, d3
 81:
   cpi   \n, 8
   brlo  82f
@@ -41,6 +41,13 @@
   subi  \n, 8
   rjmp  81b
 82:
+.endm
+
+; the four int32 a, b, c, d >>= n (arithmetic), n a register in r16-r31 (consumed):
+; whole bytes first, then bits
+.macro SHR_FOUR n, a0, a1, a2, a3, b0, b1, b2, b3, c0, c1, c2, c3, d0, d1, d2, d3
+  SHR_FOUR_BYTES \n, \a0, \a1, \a2, \a3, \b0, \b1, \b2, \b3, \c0, \c1, \c2, \c3, \d0, \d1, \d2, \d3
+84:
   tst   \n
   breq  83f
   ASR32 \a0, \a1, \a2, \a3
@@ -48,7 +55,7 @@
   ASR32 \c0, \c1, \c2, \c3
   ASR32 \d0, \d1, \d2, \d3
   dec   \n
-  rjmp  82b
+  rjmp  84b
 83:
 .endm
 
@@ -1709,16 +1716,7 @@ direction_body:
   dec   r30
   ; SHR_FOUR's whole bytes first, then 5..7 bits as 3..1 to the left into a fifth byte,
   ; which is then dropped (the sign bytes in r6-r9), or up to 4 bits to the right
-71:
-  cpi   r30, 8
-  brlo  72f
-  SHR8  r16, r17, r18, r19
-  SHR8  r20, r21, r22, r23
-  SHR8  r24, r25, r26, r27
-  SHR8  r2, r3, r4, r5
-  subi  r30, 8
-  rjmp  71b
-72:
+  SHR_FOUR_BYTES r30, r16, r17, r18, r19, r20, r21, r22, r23, r24, r25, r26, r27, r2, r3, r4, r5
   cpi   r30, 5
   brlo  74f
   subi  r30, 8
