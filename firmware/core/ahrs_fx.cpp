@@ -109,6 +109,12 @@ bool unit3(const int16_t in[3], bool negate, int16_t out[3]) {
 // ~0.06 rad) first scale by the reciprocal square root of |q|^2.
 void normalize_q(int32_t q[4]) {
   for (uint8_t pass = 0; pass < 2; ++pass) {
+#if defined(__AVR__)
+    if (fx_avr_renorm(q) == 0) return;  // the series below, in assembly
+    int16_t h[4];
+    for (uint8_t i = 0; i < 4; ++i) h[i] = hi16(q[i] + 0x8000);
+    const int32_t n28 = dot4(h, h);
+#else
     int16_t h[4], l[4];
     for (uint8_t i = 0; i < 4; ++i) {
       h[i] = hi16(q[i] + 0x8000);
@@ -124,6 +130,7 @@ void normalize_q(int32_t q[4]) {
       for (uint8_t i = 0; i < 4; ++i) q[i] += (mul_ss(h[i], c) + 0x80) >> 8;  // Q14 Q24
       return;
     }
+#endif
     uint8_t k;
     const uint16_t y = rsqrt_q15(static_cast<uint32_t>(n28), &k);  // 1/|q| = y 2^(k - 17)
     for (uint8_t i = 0; i < 4; ++i) {

@@ -281,7 +281,13 @@ integrate_body:
   ADD_Q r6, r7, r8, r9, 4
   ADD_Q r10, r11, r12, r13, 8
   ADD_Q r22, r23, r24, r25, 12
+  ; (on into renorm_body)
+.size integrate_body, .-integrate_body
 
+; renorm_body (Y = q, ZERO = 0) -> r24: normalize_q's first pass (ahrs_fx.cpp) when
+; |q|^2 - 1 is small enough for its series (then 0), else 1 with q as it was.
+.type renorm_body, @function
+renorm_body:
   ; |q|^2 - 1 = sum h^2 + (sum h l) / 2^15 - 1 (Q28): n28 in r2-r5, hl in r6-r9
   clr   r2
   clr   r3
@@ -409,7 +415,20 @@ integrate_body:
   ldi   r24, 0
 .Lret:
   ret
-.size integrate_body, .-integrate_body
+.size renorm_body, .-renorm_body
+
+; uint8_t fx_avr_renorm(int32_t q[4]): renorm_body, for normalize_q
+.global fx_avr_renorm
+.type fx_avr_renorm, @function
+fx_avr_renorm:
+  PUSH_ALL
+  movw  r28, r24
+  clr   ZERO
+  rcall renorm_body
+  clr   r1
+  POP_ALL
+  ret
+.size fx_avr_renorm, .-fx_avr_renorm
 
 
 

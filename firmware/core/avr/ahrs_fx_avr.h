@@ -80,6 +80,8 @@ uint8_t fx_avr_unit3(const int16_t in[3], uint8_t negate, int16_t out[3]);
 // (normalize_n, unit_from_normalized); the bias update with zeta on, increment and
 // integrate. Returns the new flags, with FUSE_SLOW when normalize_q must finish |q| = 1.
 uint8_t fx_avr_fuse(void* s, void* k, const void* raw, uint8_t flags, uint16_t dt);
+// normalize_q's first pass (ahrs_fx.cpp) on q: 0 when done, else 1 with q unchanged
+uint8_t fx_avr_renorm(int32_t* q);
 // select_dt(s, dt) (ahrs_fx.cpp), for fx_avr_fuse
 void fx_select_dt(void* s, uint16_t dt);
 // dt_changed(s, d, dt): the constants of dt into d
