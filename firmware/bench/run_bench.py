@@ -3,17 +3,20 @@
 
     python3 firmware/bench/run_bench.py [--board uno|mega2560|all] [--json]
     python3 firmware/bench/run_bench.py --profile ID   # cycles per function inside probe ID
+    python3 firmware/bench/run_bench.py --profile ID --by instruction   # ... per mnemonic
 
 Builds firmware/bench (make) and the emulator (make -C emu), runs bench_core.elf
 (fixahrs.bench.core_probes, which `fixahrs bench` uses too) and prints
 the GPIOR0 probes the emulator counts: 1 = update 9-DOF, 2 = update 6-DOF, 3 = angles
 (cycles of the call, 16 MHz). --profile uses firmware/bench/avr_profile.c (libsimavr) and
-avr-nm to attribute the cycles of one probe to functions.
+avr-nm to attribute the cycles of one probe to functions (or, with --by instruction,
+avr-objdump to attribute them to mnemonics: docs/filter.md's table of where they go).
 """
 import argparse
 import bisect
 import collections
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -34,7 +37,19 @@ def measure(board):
     return core_probes(board)
 
 
-def profile(board, probe):
+def mnemonics(elf):
+    """Address -> mnemonic of every instruction of the ELF."""
+    out = {}
+    dis = subprocess.run(["avr-objdump", "-d", str(elf)], capture_output=True, text=True,
+                         check=True).stdout
+    for line in dis.splitlines():
+        m = re.match(r"\s+([0-9a-f]+):\s+(?:[0-9a-f]{2} )+\s*([a-z]+)", line)
+        if m:
+            out[int(m.group(1), 16)] = m.group(2)
+    return out
+
+
+def profile(board, probe, by="function"):
     make("-C", "firmware/bench", f"BOARD={board}", "all", "profiler")
     elf = ROOT / "build" / "bench" / board / "bench_core.elf"
     res = subprocess.run([str(ROOT / "build" / "bench" / "avr_profile"), MCU[board], str(elf),
@@ -47,13 +62,17 @@ def profile(board, probe):
         if len(p) == 4 and p[2] in "tTwW":
             syms.append((int(p[0], 16), int(p[1], 16), p[3]))
     starts = [s[0] for s in syms]
+    ops = mnemonics(elf) if by == "instruction" else None
     agg = collections.Counter()
     for line in res.stdout.splitlines():
         pc, c = map(int, line.split())
+        if ops is not None:
+            agg[ops.get(pc, "?")] += c
+            continue
         i = bisect.bisect_right(starts, pc) - 1
         agg[syms[i][2] if i >= 0 and pc < syms[i][0] + syms[i][1] else "?"] += c
     print(res.stderr.strip())
-    for name, c in agg.most_common(25):
+    for name, c in agg.most_common(25 if ops is None else 60):
         print(f"{c / calls:9.1f}  {name}")
 
 
@@ -62,10 +81,11 @@ def main():
     ap.add_argument("--board", default="all", choices=["uno", "mega2560", "all"])
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--profile", type=int)
+    ap.add_argument("--by", default="function", choices=["function", "instruction"])
     a = ap.parse_args()
     boards = ["uno", "mega2560"] if a.board == "all" else [a.board]
     if a.profile:
-        profile(boards[0], a.profile)
+        profile(boards[0], a.profile, a.by)
         return
     res = {b: measure(b) for b in boards}
     if a.json:

@@ -22,7 +22,8 @@
 // run as assembly, core/avr/ahrs_fx_avr.S, which computes the same integers
 // (tests/test_twin.py: bit for bit on 10,000 samples with extreme inputs, and on edge
 // cases); the C++ beside each call is what it replaces. The cold paths (initial
-// orientation, dt changes, the full renormalisation) stay C++ on both.
+// orientation, dt changes, the full renormalisation) stay C++ on both, but for the
+// renormalisation's series pass, which on AVR is the assembly's (fx_avr_renorm).
 #include "core/ahrs_fx.h"
 
 #include "core/fx_math.h"
