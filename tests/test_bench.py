@@ -22,6 +22,10 @@ def test_bench_uno_json(emulator):
     # bound; recomputing them on every sample costs ~340 cycles)
     board_dt = r["cycles_board_dt"]["update9"]["median"]
     assert board_dt < r["cycles"]["update9"]["median"] + 150
+    # 1 kHz, the field renewed every tenth update: its unit vector is reused meanwhile
+    # (~250 cycles; without the memo this is ~35 below update9, from the shorter Q30 shift)
+    held = r["cycles_1khz_held_field"]["update9"]["median"]
+    assert held < r["cycles"]["update9"]["median"] - 150
     assert 0 < r["flash_bytes"] <= 32256 and 0 < r["ram_bytes"] < 2048
     # (a loose bound: the reads run in the background, firmware/README.md; 1 kHz measured)
     assert r["max_rate_hz"] in (500, 1000)

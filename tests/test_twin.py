@@ -244,8 +244,9 @@ def edge_vectors():
     of reach: the correction, at most 2 beta = 115 deg/s = 15,000 counts at +-250 deg/s, can
     never hold an attitude against that much.) The first part's dt alternates between two
     values, as a board's do, with a third now and then: the dt constants' two slots, flipped
-    and replaced. Last, the field's length swept from 20 to 2,300 counts (the block shift's
-    byte, 24-bit and bit paths)."""
+    and replaced. Then the field's length swept from 20 to 2,300 counts (the block shift's
+    byte, 24-bit and bit paths). Last, 1 kHz with the field renewed every tenth sample, as
+    the AK8963's at 100 Hz (the unit vector kept for the same counts: reused, replaced)."""
     cfg = twin.TwinSettings(gyro_fs=0)
     _, g, a, m = counts("static", 15.0, cfg, errors=SensorErrors.ideal())
     n = len(g)
@@ -264,6 +265,15 @@ def edge_vectors():
     dt = np.concatenate([board, np.full(300, 100_000),
                          np.full(3000, 65_535), np.full(1000, 1000), np.full(1000, 250),
                          np.full(1000, 2000), np.full(1000, 5000), np.full(len(sweep), DT_US)])
+    fields = m[0] + np.random.default_rng(7).integers(-40, 41, (100, 3))
+    for i in range(1, 100, 2):  # each odd one a step from the last: 1 or 256 counts on x, y, z
+        fields[i] = fields[i - 1]
+        fields[i, (i // 2) % 3] += 1 if i % 4 == 1 else 256
+    held = np.repeat(fields, 10, axis=0)  # 100 fields, ten samples each
+    gg = np.concatenate([gg, g[:len(held)]])
+    aa = np.concatenate([aa, a[:len(held)]])
+    mm = np.concatenate([mm, held])
+    dt = np.concatenate([dt, np.full(len(held), 1000)])
     valid = np.ones(len(gg), bool)
     valid[:50] = False  # started without a field: unaligned, then aligned by initialise()
     return gg, aa, mm, valid, dt

@@ -4,7 +4,9 @@
 // (id << 1) | 1 before and id << 1 after, which the emulator counts (docs/emulator.md):
 //   id 1 = update, 9-DOF;  id 2 = update, 6-DOF (field invalid);  id 3 = angles;
 //   id 4 = update, 9-DOF, with dt alternating between two values, as a board's do (its
-//   MPU-9250's clock against the microsecond clock; here 10013 and 10014 us).
+//   MPU-9250's clock against the microsecond clock; here 10013 and 10014 us);
+//   id 5 = update, 9-DOF, at 1 kHz with the field renewed every tenth sample, as the
+//   AK8963's at 100 Hz (the field's unit vector kept for its counts).
 // Two passes over the samples, then it sleeps with interrupts off (the emulator stops).
 // Build: make -C firmware/bench BOARD=uno; run: python3 firmware/bench/run_bench.py
 #include <avr/interrupt.h>
@@ -21,8 +23,9 @@
 int main() {
   fx::AhrsFxSettings cfg;
   fx::ahrs_fx_default_settings(&cfg);
-  fx::AhrsFx f9, f6, f9b;
+  fx::AhrsFx f9, f6, f9b, f9k;
   fx::ahrs_fx_init(&f9, &cfg);
+  fx::ahrs_fx_init(&f9k, &cfg);
   fx::ahrs_fx_init(&f6, &cfg);
   fx::ahrs_fx_init(&f9b, &cfg);
   fx::ImuRaw raw;
@@ -30,6 +33,8 @@ int main() {
   fx::ahrs_fx_update(&f9, raw, BENCH_DT_US);
   fx::ahrs_fx_update(&f6, raw, BENCH_DT_US);
   fx::ahrs_fx_update(&f9b, raw, BENCH_DT_US);
+  fx::ahrs_fx_update(&f9k, raw, 1000u);
+  fx::ImuRaw held = raw;
   int32_t ypr[3];
   volatile int32_t sink = 0;
   for (uint8_t pass = 0; pass < 2; ++pass) {
@@ -41,6 +46,17 @@ int main() {
       PROBE_START(4);
       fx::ahrs_fx_update(&f9b, raw, BENCH_DT_US + 13u + (i & 1u));
       PROBE_END(4);
+      if (i % 10u == 0) {
+        held = raw;
+      } else {
+        for (uint8_t c = 0; c < 3; ++c) {
+          held.gyro[c] = raw.gyro[c];
+          held.accel[c] = raw.accel[c];
+        }
+      }
+      PROBE_START(5);
+      fx::ahrs_fx_update(&f9k, held, 1000u);
+      PROBE_END(5);
       raw.mag_valid = false;
       PROBE_START(2);
       fx::ahrs_fx_update(&f6, raw, BENCH_DT_US);

@@ -23,7 +23,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 NAMES = {"1": "update, 9-DOF (zeta, distortion comp.)", "2": "update, 6-DOF", "3": "angles",
-         "4": "update, 9-DOF, dt alternating (10013, 10014 us)"}
+         "4": "update, 9-DOF, dt alternating (10013, 10014 us)",
+         "5": "update, 9-DOF, 1 kHz, field renewed every 10th"}
 MCU = {"uno": "atmega328p", "mega2560": "atmega2560"}
 
 

@@ -151,6 +151,28 @@ bool saturated(const int16_t v[3]) {
 }
 #endif
 
+// Sample intervals below this (8,960 us: above ~112 Hz) may see the AK8963's field, which
+// it renews at 100 Hz, again: the state keeps the last field's unit vector for its counts.
+const uint16_t kFieldMemoDtUs = 0x2300;
+
+#if !defined(__AVR__)  // (on AVR: in fx_avr_fuse)
+// (28) m = the field's unit vector, from the memo when dt is short and the counts are the
+// last field's
+void field_unit(AhrsFx* s, const int16_t mag[3], uint16_t dt, int16_t m[3]) {
+  const bool memo = dt < kFieldMemoDtUs;
+  if (memo && mag[0] == s->mag_in[0] && mag[1] == s->mag_in[1] && mag[2] == s->mag_in[2]) {
+    for (uint8_t i = 0; i < 3; ++i) m[i] = s->mag_unit_q15[i];
+    return;
+  }
+  unit3(mag, false, m);
+  if (!memo) return;
+  for (uint8_t i = 0; i < 3; ++i) {
+    s->mag_in[i] = mag[i];
+    s->mag_unit_q15[i] = m[i];
+  }
+}
+#endif
+
 // The working set of one update, shared by the stages below (each a small function, so
 // that avr-gcc keeps its few live values in registers instead of spilling a big frame).
 struct Work {
@@ -174,6 +196,8 @@ FX_AT(AhrsFx, gyro_resid_q16, S_GRESID);
 FX_AT(AhrsFx, p_resid, S_PRESID);
 FX_AT(AhrsFx, dtc, S_DTC);
 FX_AT(AhrsFx, dt_slot, S_DT_SLOT);
+FX_AT(AhrsFx, mag_in, S_MAG_IN);
+FX_AT(AhrsFx, mag_unit_q15, S_MAG_UNIT);
 FX_AT(AhrsFxDt, dt_us, D_DT_US);
 FX_AT(AhrsFxDt, kdt, D_KDT);
 FX_AT(AhrsFxDt, bdt, D_BDT);
@@ -208,7 +232,8 @@ static_assert(F_INIT == kAhrsInitialising && F_MAG_UNUSED == kAhrsMagUnused &&
                   F_DT_CLAMPED == kAhrsDtClamped && !(FUSE_SLOW & 0x7F),
               "the flags of core/avr/ahrs_fx_avr.h");
 #undef FX_AT
-static_assert(sizeof(AhrsFx) == 107, "AhrsFx size (ahrs_fx.h)");
+static_assert(sizeof(AhrsFx) == 119, "AhrsFx size (ahrs_fx.h)");
+static_assert(kFieldMemoDtUs == FIELD_MEMO_DT_US, "core/avr/ahrs_fx_avr.h");
 #endif
 
 // R(q) from the Q15 quaternion. Products qa qb, then each entry 2 (P1 -+ P2) or
@@ -494,6 +519,10 @@ void ahrs_fx_init(AhrsFx* s, const AhrsFxSettings* c) {
   dt_changed(s, &s->dtc[0], 0);
   dt_changed(s, &s->dtc[1], 0);
   s->dt_slot = 0;
+  for (uint8_t i = 0; i < 3; ++i) {  // zero counts never fuse, so never match
+    s->mag_in[i] = 0;
+    s->mag_unit_q15[i] = 0;
+  }
   s->zeta_on = c->zeta_q24 != 0;
   // |f|^2 bounds in counts^2: (1 g -+ rejection)^2, 1 g = 16384 >> AFS_SEL counts
   const uint16_t lsb = static_cast<uint16_t>(16384u >> (c->accel_fs & 3u));
@@ -560,7 +589,7 @@ uint8_t ahrs_fx_update(AhrsFx* s, const ImuRaw& raw, uint32_t dt_us) {
   if (accel_ok) {
     unit3(raw.accel, true, k.a);                  // (24)
     rotation_rows(&k, mag_ok ? 0 : 2);            // (25): e_g = row 2
-    if (mag_ok) unit3(raw.mag, false, k.m);       // (28)
+    if (mag_ok) field_unit(s, raw.mag, dt, k.m);  // (28)
     cross_into(k.v, k.r + 6, k.a, false);         // v = e_g x a
     k.s = radial_term(k.r + 6, 0, 32767, k.a);    // (e_g - d).(e_g - a)
     if (mag_ok) field_terms(&k);                  // (45), (46), (29)

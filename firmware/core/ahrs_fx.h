@@ -77,7 +77,7 @@ struct AhrsFxDt {
   int16_t p_max;      // 0.5 rad in p units (or the int16 limit)
 };
 
-// The whole filter state; the caller owns it (107 bytes on AVR).
+// The whole filter state; the caller owns it (119 bytes on AVR).
 struct AhrsFx {
   int32_t q_q30[4];
   int32_t gyro_bias_q16[3];
@@ -97,6 +97,11 @@ struct AhrsFx {
   // this sample's.
   AhrsFxDt dtc[2];
   uint8_t dt_slot;
+  // The last field's counts and their unit vector (Q15), kept while samples come faster
+  // than the AK8963 renews the field (dt under 8,960 us): the same counts then give the
+  // same vector without the work (a memo; the integers do not change).
+  int16_t mag_in[3];
+  int16_t mag_unit_q15[3];
 };
 
 void ahrs_fx_default_settings(AhrsFxSettings* settings);

@@ -43,6 +43,8 @@ from .settings_image import (RATES_HZ, Settings, command_lines, eeprom_contents,
 PROBES = {"1": "update9", "2": "update6", "3": "angles"}
 # bench_core.elf's probe 4: update9 with dt alternating between two values, as a board's
 PROBE_BOARD_DT = "4"
+# probe 5: update9 at 1 kHz with the field renewed every tenth sample, as the AK8963's
+PROBE_HELD_FIELD = "5"
 PROBE_UPDATE, PROBE_SAMPLE = "10", "11"
 BENCH_SECONDS = 5.0  # the bench programs halt after ~1.5 emulated s
 TRIAL_SECONDS = 2.5  # per rate: the command, then two STATUS frames at the new rate
@@ -204,6 +206,10 @@ def run_bench(board: str) -> dict:
         "cycles_board_dt": {"update9": {s: int(core[PROBE_BOARD_DT][s])
                                         for s in ("min", "median", "max")}}
         if PROBE_BOARD_DT in core else None,
+        # at 1 kHz, the field renewed every tenth update (its unit vector kept meanwhile)
+        "cycles_1khz_held_field": {"update9": {s: int(core[PROBE_HELD_FIELD][s])
+                                               for s in ("min", "median", "max")}}
+        if PROBE_HELD_FIELD in core else None,
         "speedup_vs_float": {k: round(fcycles[k]["median"] / cycles[k]["median"], 2)
                              for k in cycles},
         **firmware_size(b.name),

@@ -2052,12 +2052,72 @@ fx_avr_fuse:
   ARG   r18, ARG_MODE
   sbrs  r18, FUSE_MAG_BIT
   rjmp  2f
-  ARGW  r24, r25, ARG_RAW
-  adiw  r24, RAW_MAG
-  ldi   r22, 0
-  ARGW  r20, r21, ARG_K
+  ; m / |m| (field_unit): with dt below FIELD_MEMO_DT_US, from s->mag_unit_q15 when the
+  ; counts are s->mag_in, else computed and kept there with its counts
+  in    r28, 0x3D
+  in    r29, 0x3E               ; Y = the frame
+  ldd   r24, Y+ARG_RAW
+  ldd   r25, Y+ARG_RAW+1
+  adiw  r24, RAW_MAG            ; raw.mag
+  ldd   r20, Y+ARG_K
+  ldd   r21, Y+ARG_K+1
   subi  r20, lo8(-(K_M))
-  sbci  r21, hi8(-(K_M))
+  sbci  r21, hi8(-(K_M))        ; k->m
+  ldd   r30, Y+ARG_DTC
+  ldd   r31, Y+ARG_DTC+1
+  ldd   r18, Z+D_DT_US+1
+  cpi   r18, hi8(FIELD_MEMO_DT_US)
+  brsh  23f                     ; no memo
+  ldd   r26, Y+ARG_S
+  ldd   r27, Y+ARG_S+1
+  subi  r26, lo8(-(S_MAG_IN))
+  sbci  r27, hi8(-(S_MAG_IN))   ; X = s->mag_in
+  movw  r30, r24                ; Z = raw.mag
+  ldi   r19, 6
+20:
+  ld    r0, Z+
+  ld    r18, X+
+  cp    r0, r18
+  brne  21f
+  dec   r19
+  brne  20b
+  movw  r30, r20                ; the same counts: k->m = s->mag_unit_q15 (at X now)
+  ldi   r19, 6
+22:
+  ld    r0, X+
+  st    Z+, r0
+  dec   r19
+  brne  22b
+  rjmp  2f
+21:
+  ldd   r26, Y+ARG_S            ; new counts: to s->mag_in
+  ldd   r27, Y+ARG_S+1
+  subi  r26, lo8(-(S_MAG_IN))
+  sbci  r27, hi8(-(S_MAG_IN))
+  movw  r30, r24
+  ldi   r19, 6
+24:
+  ld    r0, Z+
+  st    X+, r0
+  dec   r19
+  brne  24b
+  push  r26                     ; X = s->mag_unit_q15
+  push  r27
+  ldi   r22, 0
+  clt
+  call  unit3_body              ; k->m, Y = k->m + 6 after it
+  pop   r27
+  pop   r26
+  sbiw  r28, 6
+  ldi   r19, 6
+25:
+  ld    r0, Y+
+  st    X+, r0
+  dec   r19
+  brne  25b
+  rjmp  2f
+23:
+  ldi   r22, 0
   clt
   call  unit3_body              ; m / |m|
 2:

@@ -18,6 +18,11 @@
 #define S_DTC 68        // AhrsFxDt dtc[2]
 #define DTC_SIZE 19
 #define S_DT_SLOT 106    // uint8_t dt_slot
+#define S_MAG_IN 107     // int16_t mag_in[3]
+#define S_MAG_UNIT 113   // int16_t mag_unit_q15[3]
+// dt below which the field's unit vector is kept (kFieldMemoDtUs, ahrs_fx.cpp): a
+// multiple of 256, so that the high byte alone decides
+#define FIELD_MEMO_DT_US 0x2300
 // fx::AhrsFxDt
 #define D_DT_US 0        // uint16_t dt_us
 #define D_KDT 2          // uint16_t kdt
