@@ -1775,6 +1775,20 @@ direction_body:
 .size direction_body, .-direction_body
 
 
+; six bytes from the pointer register `from` to `to` (both advanced); clobbers r0, r19
+.macro COPY6 from, to
+  ldi   r19, 6
+95:
+  ld    r0, \from+
+  st    \to+, r0
+  dec   r19
+  brne  95b
+.endm
+; (the field's memo in fx_avr_fuse reads the unit vector right after the counts)
+.if S_MAG_UNIT != S_MAG_IN + 6
+.error "AhrsFx::mag_unit_q15 must follow mag_in"
+.endif
+
 ; fx_avr_fuse keeps its arguments on its own stack frame while the stages run (they use
 ; every register): SP+1.. holds s, k, raw, mode, the flags and the clamped flag.
 #define ARG_S 1
@@ -2082,12 +2096,7 @@ fx_avr_fuse:
   dec   r19
   brne  20b
   movw  r30, r20                ; the same counts: k->m = s->mag_unit_q15 (at X now)
-  ldi   r19, 6
-22:
-  ld    r0, X+
-  st    Z+, r0
-  dec   r19
-  brne  22b
+  COPY6 X, Z
   rjmp  2f
 21:
   ldd   r26, Y+ARG_S            ; new counts: to s->mag_in
@@ -2095,12 +2104,7 @@ fx_avr_fuse:
   subi  r26, lo8(-(S_MAG_IN))
   sbci  r27, hi8(-(S_MAG_IN))
   movw  r30, r24
-  ldi   r19, 6
-24:
-  ld    r0, Z+
-  st    X+, r0
-  dec   r19
-  brne  24b
+  COPY6 Z, X
   push  r26                     ; X = s->mag_unit_q15
   push  r27
   ldi   r22, 0
@@ -2109,12 +2113,7 @@ fx_avr_fuse:
   pop   r27
   pop   r26
   sbiw  r28, 6
-  ldi   r19, 6
-25:
-  ld    r0, Y+
-  st    X+, r0
-  dec   r19
-  brne  25b
+  COPY6 Y, X
   rjmp  2f
 23:
   ldi   r22, 0
