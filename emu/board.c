@@ -341,6 +341,15 @@ int board_create(board_t *b, const emu_options_t *opt, char *err, size_t errlen)
 		snprintf(err, errlen, "cannot create %s", opt->model_log);
 		return -1;
 	}
+	if (opt->profile) {
+		b->prof_words = (avr->flashend + 1) / 2;
+		b->prof = calloc(b->prof_words, sizeof(*b->prof));
+		b->prof_out = fopen(opt->profile, "w");
+		if (!b->prof || !b->prof_out) {
+			snprintf(err, errlen, "cannot create %s", opt->profile);
+			return -1;
+		}
+	}
 	uint8_t whoami = MPU_WHO_AM_I_VALUE;
 	for (int i = 0; i < b->faults.n; i++)
 		if (b->faults.f[i].kind == FAULT_WHOAMI)
@@ -430,7 +439,19 @@ void board_run(board_t *b)
 	pacing_start(&b->pacing);
 
 	while (!b->stop) {
+		avr_cycle_count_t c0 = avr->cycle;
+		avr_flashaddr_t pc0 = avr->pc;
+		int asleep = avr->state == cpu_Sleeping;
 		int state = avr_run(avr);
+
+		if (b->probes.started) {
+			/* simavr adds the time asleep in the step that runs SLEEP, and in
+			   each step that starts asleep */
+			if (asleep || state == cpu_Sleeping)
+				b->sleep_cycles += avr->cycle - c0;
+			else if (b->prof)
+				b->prof[(pc0 / 2) % b->prof_words] += avr->cycle - c0;
+		}
 
 		if (state == cpu_Crashed) {
 			b->crashed = 1;
@@ -451,6 +472,15 @@ void board_run(board_t *b)
 		}
 	}
 	b->wall_s = pacing_wall_s(&b->pacing);
+	if (b->prof_out) {
+		/* byte address and cycles of every instruction that ran, one per line */
+		for (uint32_t i = 0; i < b->prof_words; i++)
+			if (b->prof[i])
+				fprintf(b->prof_out, "0x%05x %llu\n", (unsigned)(2 * i),
+					(unsigned long long)b->prof[i]);
+		fclose(b->prof_out);
+		b->prof_out = NULL;
+	}
 }
 
 int board_save_eeprom(board_t *b, char *err, size_t errlen)
@@ -468,4 +498,7 @@ void board_destroy(board_t *b)
 	model_log_close(&b->log);
 	sensor_feed_close(&b->feed);
 	probes_free(&b->probes);
+	if (b->prof_out)
+		fclose(b->prof_out);
+	free(b->prof);
 }

@@ -30,6 +30,7 @@
 
 #include <signal.h>
 #include <stddef.h>
+#include <stdio.h>
 #include <sim_avr.h>
 #include <sim_io.h>
 
@@ -81,6 +82,13 @@ typedef struct board_t {
 	model_log_t log;
 	faults_t faults;
 	probes_t probes;
+	/* cycles the CPU spent asleep since the first probe start (probes.h) */
+	avr_cycle_count_t sleep_cycles;
+	/* --profile: cycles awake at each instruction (flash word) since the first probe
+	   start; the time asleep is sleep_cycles */
+	uint64_t *prof;
+	uint32_t prof_words;
+	FILE *prof_out;
 	uart_io_t uart;
 	pacing_t pacing;
 	pty_link_t pty;

@@ -14,7 +14,7 @@ static const char usage[] =
 	"                   [--uart-out FILE] [--uart-in FILE] [--model-log FILE]\n"
 	"                   [--pty] [--pty-link PATH] [--pty-idle S]\n"
 	"                   [--realtime] [--ad0 0|1] [--asa X,Y,Z] [--mpu-clock PPM]\n"
-	"                   [--fault SPEC]... [--trace]\n"
+	"                   [--fault SPEC]... [--profile FILE] [--trace]\n"
 	"one of --elf and --bootloader at least; --pty-link implies --pty\n"
 	"faults: mpu-absent, ak-absent, ak-lost@T, whoami=0xNN, stuck@T, reset@T\n"
 	"see docs/emulator.md\n";
@@ -63,6 +63,7 @@ int options_parse(emu_options_t *o, int argc, char **argv)
 		{ "asa", required_argument, 0, 'A' },
 		{ "mpu-clock", required_argument, 0, 'C' },
 		{ "fault", required_argument, 0, 'f' },
+		{ "profile", required_argument, 0, 'P' },
 		{ "trace", no_argument, 0, 't' },
 		{ "help", no_argument, 0, 'h' },
 		{ 0, 0, 0, 0 },
@@ -126,6 +127,7 @@ int options_parse(emu_options_t *o, int argc, char **argv)
 			if (faults_add(&o->faults, optarg, err, sizeof(err)))
 				return fail("%s", err);
 			break;
+		case 'P': o->profile = optarg; break;
 		case 't': o->trace = 1; break;
 		case 'h':
 			fputs(usage, stdout);

@@ -25,6 +25,7 @@ typedef struct emu_options_t {
 	int realtime;
 	int ad0;
 	int mpu_clock_ppm;	/* --mpu-clock: the MPU-9250's sample clock, ppm off nominal */
+	const char *profile;	/* --profile: cycles spent at each instruction address */
 	uint8_t asa[3];
 	faults_t faults;
 	int trace;

@@ -14,6 +14,10 @@ static void gpior0_write(avr_t *avr, avr_io_addr_t addr, uint8_t v, void *param)
 	if (v & 1) {
 		p->start = avr->cycle;
 		p->open = 1;
+		if (!pr->started) {
+			pr->started = 1;
+			pr->first_start = avr->cycle;
+		}
 		return;
 	}
 	if (!p->open)

@@ -7,7 +7,9 @@
  * cost: writing (id << 1) | 1 starts probe `id` (0..127), writing id << 1
  * ends it. The report gives count, min, median and max of the durations
  * in CPU cycles (the median of an even count is the lower middle one).
- * An end without a start is ignored; a start while open restarts.
+ * An end without a start is ignored; a start while open restarts. The first
+ * start of any probe also opens the board's count of the cycles the CPU
+ * sleeps (board.c, the report's "idle").
  */
 #ifndef PROBES_H
 #define PROBES_H
@@ -29,6 +31,10 @@ typedef struct probe_t {
 typedef struct probes_t {
 	avr_t *avr;
 	probe_t p[PROBES_MAX];
+	/* the cycle of the first probe start since the emulator started (the program's own
+	   start-up comes before it): where the board's idle count begins */
+	avr_cycle_count_t first_start;
+	int started;
 } probes_t;
 
 void probes_attach(probes_t *pr, avr_t *avr);

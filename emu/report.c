@@ -100,6 +100,15 @@ void report_write(FILE *f, board_t *b)
 	write_pty(f, b);
 	write_faults(f, &b->faults);
 	write_probes(f, &b->probes);
+	/* the CPU's time asleep, from the first probe start on (null without one) */
+	if (b->probes.started)
+		fprintf(f, "  \"idle\": {\"from_cycle\": %llu, \"cycles\": %llu, "
+			"\"sleep_cycles\": %llu},\n",
+			(unsigned long long)b->probes.first_start,
+			(unsigned long long)(avr->cycle - b->probes.first_start),
+			(unsigned long long)b->sleep_cycles);
+	else
+		fputs("  \"idle\": null,\n", f);
 	fputs("  \"mpu_regs\": [", f);
 	for (int i = 0; i < MPU_N_REGS; i++)
 		fprintf(f, "%s%d", i ? ", " : "", b->mpu.regs[i]);

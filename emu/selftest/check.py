@@ -105,6 +105,11 @@ def hofl_ok(log):
     return True
 
 
+def profile_total(name):
+    """The cycles of NAME.prof (--profile: "0xADDR cycles" lines), 0 without it."""
+    return sum(int(line.split()[1]) for line in read(name + ".prof", "r").splitlines())
+
+
 def main():
     name, expr = sys.argv[1], sys.argv[2]
     j, log, uart = load(name)

@@ -45,10 +45,14 @@ check() {
 for b in uno mega; do
 	mcu=atmega328p
 	[ $b = mega ] && mcu=atmega2560
-	run twi-$b $mcu st_twi-$b.elf 2
+	run twi-$b $mcu st_twi-$b.elf 2 --profile twi-$b.prof
 	uart_ok twi-$b
 	check twi-$b "probe of 1000 delay cycles" \
 		'j["probes"]["1"]["median"] == 1002 and j["probes"]["2"]["count"] == 3'
+	check twi-$b "idle: one sleep of 256 x 1024 cycles counted from the first probe" \
+		'262144 - 1024 <= j["idle"]["sleep_cycles"] <= 262144 + 1024 and j["idle"]["cycles"] > j["idle"]["sleep_cycles"]'
+	check twi-$b "--profile holds the cycles awake from the first probe on" \
+		'abs(profile_total("twi-'$b'") - (j["idle"]["cycles"] - j["idle"]["sleep_cycles"])) <= 4'
 	run int-$b $mcu st_int-$b.elf 5
 	uart_ok int-$b
 	run mag-$b $mcu st_mag-$b.elf 5

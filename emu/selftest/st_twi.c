@@ -5,6 +5,7 @@
  * H_RESET, SLEEP, sample scaling, cycle probes.
  */
 #include <avr/interrupt.h>
+#include <avr/sleep.h>
 #include <util/twi.h>
 
 #include "st.h"
@@ -316,6 +317,9 @@ static void irq_driven(void)
 	cli();
 }
 
+static volatile uint8_t t0_overflows;
+ISR(TIMER0_OVF_vect) { t0_overflows++; }
+
 static void probes(void)
 {
 	PROBE_START(1);
@@ -326,6 +330,22 @@ static void probes(void)
 		reg_read1(MPU, 0x75);
 		PROBE_END(2);
 	}
+	/* asleep (idle mode) until Timer0 overflows, 256 x 1024 cycles after its count is
+	   cleared: the report's "idle" sleep_cycles (from the first probe start on) */
+	TCCR0A = 0;
+	TCNT0 = 0;
+	TIFR0 = 1 << TOV0;
+	TIMSK0 = 1 << TOIE0;
+	set_sleep_mode(SLEEP_MODE_IDLE);
+	sleep_enable();
+	TCCR0B = (1 << CS02) | (1 << CS00);	/* clk / 1024 */
+	sei();
+	sleep_cpu();
+	sleep_disable();
+	cli();
+	TCCR0B = 0;
+	TIMSK0 = 0;
+	st_check("woken by Timer0", t0_overflows == 1);
 }
 
 int main(void)

@@ -4,6 +4,7 @@
     python3 firmware/bench/run_bench.py [--board uno|mega2560|all] [--json]
     python3 firmware/bench/run_bench.py --profile ID   # cycles per function inside probe ID
     python3 firmware/bench/run_bench.py --profile ID --by instruction   # ... per mnemonic
+    python3 firmware/bench/run_bench.py --firmware-profile RATE   # the firmware, per sample
 
 Builds firmware/bench (make) and the emulator (make -C emu), runs bench_core.elf
 (fixahrs.bench.core_probes, which `fixahrs bench` uses too) and prints
@@ -11,6 +12,9 @@ the GPIOR0 probes the emulator counts: 1 = update 9-DOF, 2 = update 6-DOF, 3 = a
 (cycles of the call, 16 MHz). --profile uses firmware/bench/avr_profile.c (libsimavr) and
 avr-nm to attribute the cycles of one probe to functions (or, with --by instruction,
 avr-objdump to attribute them to mnemonics: docs/filter.md's table of where they go).
+--firmware-profile runs the firmware itself at that rate (fixahrs.bench.rate_trial, the
+emulator's --profile) and charges every cycle from its first sample on to a function,
+per sample: the interrupts, the main loop and the time asleep.
 """
 import argparse
 import bisect
@@ -50,12 +54,15 @@ def mnemonics(elf):
     return out
 
 
-def profile(board, probe, by="function"):
-    make("-C", "firmware/bench", f"BOARD={board}", "all", "profiler")
-    elf = ROOT / "build" / "bench" / board / "bench_core.elf"
-    res = subprocess.run([str(ROOT / "build" / "bench" / "avr_profile"), MCU[board], str(elf),
-                          str(probe)], capture_output=True, text=True, check=True)
-    calls = int(res.stderr.split()[2])
+def attribute(elf, rows, by="function"):
+    """Counter of the cycles of (address, cycles) rows by function (avr-nm) or by
+    instruction mnemonic (avr-objdump)."""
+    agg = collections.Counter()
+    if by == "instruction":
+        ops = mnemonics(elf)
+        for pc, c in rows:
+            agg[ops.get(pc, "?")] += c
+        return agg
     syms = []
     for line in subprocess.run(["avr-nm", "-C", "-n", "-S", str(elf)], capture_output=True,
                                text=True).stdout.splitlines():
@@ -63,18 +70,46 @@ def profile(board, probe, by="function"):
         if len(p) == 4 and p[2] in "tTwW":
             syms.append((int(p[0], 16), int(p[1], 16), p[3]))
     starts = [s[0] for s in syms]
-    ops = mnemonics(elf) if by == "instruction" else None
-    agg = collections.Counter()
-    for line in res.stdout.splitlines():
-        pc, c = map(int, line.split())
-        if ops is not None:
-            agg[ops.get(pc, "?")] += c
-            continue
+    for pc, c in rows:
         i = bisect.bisect_right(starts, pc) - 1
         agg[syms[i][2] if i >= 0 and pc < syms[i][0] + syms[i][1] else "?"] += c
+    return agg
+
+
+def profile(board, probe, by="function"):
+    make("-C", "firmware/bench", f"BOARD={board}", "all", "profiler")
+    elf = ROOT / "build" / "bench" / board / "bench_core.elf"
+    res = subprocess.run([str(ROOT / "build" / "bench" / "avr_profile"), MCU[board], str(elf),
+                          str(probe)], capture_output=True, text=True, check=True)
+    calls = int(res.stderr.split()[2])
+    rows = [tuple(map(int, line.split())) for line in res.stdout.splitlines()]
+    agg = attribute(elf, rows, by)
     print(res.stderr.strip())
-    for name, c in agg.most_common(25 if ops is None else 60):
+    for name, c in agg.most_common(25 if by == "function" else 60):
         print(f"{c / calls:9.1f}  {name}")
+
+
+def firmware_profile(board, rate_hz, seconds, by="function"):
+    """The firmware itself at rate_hz (`fixahrs bench`'s rate trial), every cycle from its
+    first sample on charged to a function, per sample; the time asleep on its own line."""
+    import tempfile
+
+    from fixahrs.bench import ensure_firmware, rate_trial
+
+    with tempfile.TemporaryDirectory(prefix="fixahrs-profile-") as tmp:
+        out = Path(tmp) / "profile.txt"
+        t = rate_trial(board, rate_hz, seconds=seconds, profile=out)
+        rows = [(int(a, 16), int(c)) for a, c in (line.split() for line in
+                                                    out.read_text().splitlines())]
+    n = t["sample_cycles"]["count"]
+    agg = attribute(ensure_firmware(board), rows, by)
+    awake = sum(agg.values())
+    total = awake / t["awake_share"]
+    agg["(asleep)"] = total - awake
+    print(f"{board} at {rate_hz} Hz, {n} samples over {seconds:g} s: per sample, of "
+          f"{total / n:.0f} cycles (awake {100 * t['awake_share']:.1f} %)")
+    for name, c in agg.most_common(30):
+        print(f"{c / n:9.1f}  {name}")
 
 
 def main():
@@ -83,10 +118,15 @@ def main():
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--profile", type=int)
     ap.add_argument("--by", default="function", choices=["function", "instruction"])
+    ap.add_argument("--firmware-profile", type=int, metavar="RATE")
+    ap.add_argument("--seconds", type=float, default=5.0, help="with --firmware-profile")
     a = ap.parse_args()
     boards = ["uno", "mega2560"] if a.board == "all" else [a.board]
     if a.profile:
         profile(boards[0], a.profile, a.by)
+        return
+    if a.firmware_profile:
+        firmware_profile(boards[0], a.firmware_profile, a.seconds, a.by)
         return
     res = {b: measure(b) for b in boards}
     if a.json:

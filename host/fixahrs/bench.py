@@ -106,10 +106,11 @@ def firmware_size(board: str) -> dict:
 
 def rate_trial(board: str, rate_hz: int, seconds: float = TRIAL_SECONDS,
                workdir: Path | None = None, scenario: str = TRIAL_SCENARIO,
-               mpu_clock_ppm: int = TRIAL_MPU_CLOCK_PPM) -> dict:
+               mpu_clock_ppm: int = TRIAL_MPU_CLOCK_PPM, profile: Path | None = None) -> dict:
     """The firmware at rate_hz with RAW frames off and ATTITUDE at up to 200 Hz (every
     ceil(rate / 200)-th sample), through `scenario` (9-DOF), the MPU-9250's clock
-    mpu_clock_ppm off nominal."""
+    mpu_clock_ppm off nominal; with `profile`, the emulator writes its cycles per
+    instruction there (docs/emulator.md)."""
     b = lookup_board(board)
     with tempfile.TemporaryDirectory(prefix="fixahrs-bench-") as tmp:
         d = Path(workdir or tmp)
@@ -121,7 +122,8 @@ def rate_trial(board: str, rate_hz: int, seconds: float = TRIAL_SECONDS,
                                            ROW_RATE_HZ, output_rate_hz=rate_hz))
         exe = ensure_emulator()
         kw = dict(mcu=b.mcu, elf=ensure_firmware(b.name), seconds=seconds, input=rows,
-                  uart_out=d / f"uart-{rate_hz}.bin", mpu_clock_ppm=mpu_clock_ppm)
+                  uart_out=d / f"uart-{rate_hz}.bin", mpu_clock_ppm=mpu_clock_ppm,
+                  profile=profile)
         via = settings_method(exe)
         if via == "eeprom":
             image = d / f"eeprom-{rate_hz}.bin"
@@ -147,6 +149,7 @@ def rate_trial(board: str, rate_hz: int, seconds: float = TRIAL_SECONDS,
     dropped = statuses[-1].dropped if statuses else None
     raw_frames = sum(m.name == "RAW" for m in msgs)
     applied = bool(configs) and configs[-1].rate_hz == rate_hz and raw_frames == 0
+    idle = res.raw.get("idle")
     return {
         "rate_hz": rate_hz,
         "period_cycles": int(period),
@@ -156,6 +159,10 @@ def rate_trial(board: str, rate_hz: int, seconds: float = TRIAL_SECONDS,
         "cpu_share": sample["median"] / period,
         "cpu_share_max": sample["max"] / period,
         "status_cpu_permille": statuses[-1].cpu_permille if statuses else None,
+        # the share of the time the CPU is awake (the emulator's count of the cycles it
+        # sleeps, from the first sample on): the main loop, every interrupt, and the loop's
+        # checks on each wake. STATUS cpu_permille counts the main loop alone.
+        "awake_share": 1 - idle["sleep_cycles"] / idle["cycles"] if idle else None,
         "dropped": dropped,
         "applied": applied,
         "settings_via": via,

@@ -244,13 +244,21 @@ def bench(
         t.add_row(k, *(str(c[s]) for s in ("min", "median", "max")),
                   *(str(f[s]) for s in ("min", "median", "max")),
                   f"{r['speedup_vs_float'][k]:g}")
+    for key, name in (("cycles_board_dt", "board dt"), ("cycles_1khz_held_field", "1 kHz held")):
+        if r.get(key):
+            c = r[key]["update9"]
+            t.add_row(name, *(str(c[s]) for s in ("min", "median", "max")), "", "", "", "")
     Console().print(t)
+    print("board dt: update9 with dt alternating 10013 / 10014 us; 1 kHz held: update9 at "
+          "1 kHz with the field renewed every tenth update")
     print(f"flash {r['flash_bytes']} B, RAM {r['ram_bytes']} B static")
     for tr in r["rate_trials"]:
         s = tr["sample_cycles"]
+        awake = "" if tr.get("awake_share") is None else \
+            f", CPU awake {100 * tr['awake_share']:.1f} %"
         print(f"{tr['rate_hz']:5d} Hz: sample {s['median']} median / {s['max']} max of "
-              f"{tr['period_cycles']} cycles ({100 * tr['cpu_share']:.1f} % median), dropped "
-              f"{tr['dropped']}, ATTITUDE lost on the UART {tr['frames_lost']}: "
+              f"{tr['period_cycles']} cycles ({100 * tr['cpu_share']:.1f} % median{awake}), "
+              f"dropped {tr['dropped']}, ATTITUDE lost on the UART {tr['frames_lost']}: "
               + ("sustained" if tr["sustained"] else "NOT sustained"))
     print(f"max 9-DOF rate: {r['max_rate_hz']} Hz; at 100 Hz one sample takes "
           f"{100 * r['cpu_share_100hz']:.1f} % of the CPU")

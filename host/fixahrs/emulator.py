@@ -59,6 +59,7 @@ class EmuOptions:
     ad0: int | None = None
     asa: tuple[int, int, int] | None = None
     mpu_clock_ppm: int = 0  # the MPU-9250's sample clock against nominal
+    profile: Path | None = None  # cycles per instruction address (docs/emulator.md)
     trace: bool = False
 
     def argv(self, exe: Path) -> list[str]:
@@ -82,6 +83,8 @@ class EmuOptions:
             args += ["--asa", ",".join(str(int(a)) for a in self.asa)]
         if self.mpu_clock_ppm:
             args += ["--mpu-clock", str(int(self.mpu_clock_ppm))]
+        if self.profile is not None:
+            args += ["--profile", str(self.profile)]
         if self.trace:
             args.append("--trace")
         return args

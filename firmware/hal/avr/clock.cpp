@@ -77,7 +77,8 @@ void clock_init() {
   TIMSK1 = _BV(TOIE1);
 }
 
-uint8_t overflows8() { return static_cast<uint8_t>(g_overflows); }  // one byte: atomic
+// One byte (atomic): the low byte of the count alone, not a volatile 32-bit read
+uint8_t overflows8() { return *reinterpret_cast<volatile uint8_t*>(&g_overflows); }
 
 uint32_t micros() {
   const uint8_t sreg = SREG;
