@@ -2,7 +2,8 @@
 
 - core_probes(): firmware/bench/bench_core.elf (the fixed-point core on 127 canned samples of
   the aerobatic scenario, two passes) on the emulator; its GPIOR0 probes 1 = update 9-DOF,
-  2 = update 6-DOF, 3 = angles give the cycles of each call (docs/emulator.md).
+  2 = update 6-DOF, 3 = angles give the cycles of each call (docs/emulator.md); 4 and 5
+  are update 9-DOF again with a board's alternating dt and at 1 kHz with a held field.
   float_probes(): the same for bench_float.elf, the float64 reference's equations in C
   `float` on the same AVR (a benchmark only; firmware/bench/bench_float.cpp).
 - firmware_size(): flash and static RAM of build/<board>/fixahrs.elf (tools/avr_size.py).
@@ -16,7 +17,8 @@
   with RAW frames off and ATTITUDE at up to 200 Hz, so the UART is not the limit: a rate
   is sustained when the board counts no dropped data-ready (STATUS.dropped == 0) and the
   median sample (probe 11: from the sample's bytes in memory, read in the background since
-  its data-ready, through calibration, filter and telemetry) fits in the period.
+  its data-ready, through calibration, filter and telemetry) fits in the period. Each
+  trial also gives the share of the time the CPU is awake (the emulator's idle count).
 
 firmware/bench/run_bench.py calls core_probes() for its table.
 """
