@@ -82,7 +82,9 @@ def stream(path):
     got = read_until(fd, b"BOOT\n", 2.0)
     check("banner", b"BOOT\n" in got, repr(got[:40]))
     data = got.split(b"BOOT\n", 1)[-1]
-    time.sleep(1.0)                    # not reading: the pty fills, the emulator waits
+    # not reading: the pty fills (its kernel buffers take most of a wall second at the
+    # emulator's speed), then the emulator waits
+    time.sleep(2.0)
     end = time.monotonic() + 1.0
     while time.monotonic() < end:      # then slowly
         if select.select([fd], [], [], 0.05)[0]:
