@@ -107,6 +107,16 @@ def test_text_stream_is_serial_plotter_lines(sim_run, tmp_path):
     assert any(ln.startswith(b"status:") for ln in lines)
 
 
+def test_received_bytes_wake_an_idle_board(sim_run, tmp_path, board):
+    # With the MPU-9250 absent no sample wakes the main loop, and a timer overflow comes only
+    # every 32.8 ms: 600 carriage returns then take 52 ms at the line's rate, more than the
+    # 128-byte receive buffer holds in that time. Each received byte must wake the loop, or
+    # the line after them is lost.
+    run = _run(sim_run, tmp_path, b"\r" * 600 + b"id\n", seconds=1.0, board=board,
+               faults=("mpu-absent",))
+    assert _replies(run) == [(1, f"OK fixahrs 0.1 {board} mpu9250")]
+
+
 def test_lost_input_breaks_the_line_instead_of_running_it(sim_run, tmp_path):
     # 240 bytes arrive while the firmware is busy resetting the MPU-9250 (100 ms = 1,150
     # byte times): the 128-byte receive buffer overflows. No fragment may run as a command.

@@ -508,22 +508,23 @@ void App::run() {
 
     hal::stack_scan_step();  // STATUS's stack_free, a few bytes an iteration
     busy_us_ += hal::micros() - wake_us;
-    // Sleep until there is work: a sample's bytes, a received byte, room for the reply of
-    // a line that waits for it, or a timer overflow (at most 33 ms away: the timeouts, a
-    // read past its budget, STATUS). Other interrupts (a sample's bus bytes, the data-ready
-    // that starts its read, the UART sending) only put the CPU back to sleep. The check
-    // runs with interrupts off, so it is a few loads (it holds the next data-ready's
-    // timestamp back).
-    const uint8_t ovf = hal::overflows8();
+    // Sleep until there is work: the wake flag (clock.h: a sample's bytes to collect or a
+    // read to start, a received byte, a timer overflow, at most 33 ms away, for the
+    // timeouts, a read past its budget and STATUS), or room for the reply of a line that
+    // waits for it. Other interrupts (a sample's bus bytes, the data-ready that starts its
+    // read, the UART sending; ~20 a sample at 1 kHz) only put the CPU back to sleep. The
+    // check runs with interrupts off, so it is a few loads (it holds the next data-ready's
+    // timestamp back). poll_commands() has read every received byte unless its line waits
+    // for room, which the second condition watches.
     cli();
-    while (!twi_.main_due() && hal::overflows8() == ovf && !hal::uart_rx_available() &&
-           !(line_pending_ && reply_fits())) {
+    while (!hal::g_wake && !(line_pending_ && reply_fits())) {
       sleep_enable();
       sei();
       sleep_cpu();
       sleep_disable();
       cli();
     }
+    hal::g_wake = 0;
     sei();
   }
 }

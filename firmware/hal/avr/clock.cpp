@@ -6,7 +6,10 @@ namespace {
 volatile uint32_t g_overflows = 0;  // Timer1 overflows: one per 32.768 ms
 }
 
-ISR(TIMER1_OVF_vect) { g_overflows = g_overflows + 1; }
+ISR(TIMER1_OVF_vect) {
+  g_overflows = g_overflows + 1;
+  fx::hal::wake_main();
+}
 
 // Timer1 starts before the C runtime copies .data and clears .bss (about 0.5 ms on the
 // Uno), so the microsecond clock counts from reset: sample timestamps then agree with the
@@ -33,6 +36,8 @@ extern "C" void fx_paint_stack() {
 
 namespace fx {
 namespace hal {
+
+volatile uint8_t g_wake = 0;
 
 namespace {
 constexpr uint8_t kScanStep = 32;  // bytes a stack_scan_step() looks at: ~230 cycles
@@ -77,8 +82,6 @@ void clock_init() {
   TIMSK1 = _BV(TOIE1);
 }
 
-// One byte (atomic): the low byte of the count alone, not a volatile 32-bit read
-uint8_t overflows8() { return *reinterpret_cast<volatile uint8_t*>(&g_overflows); }
 
 uint32_t micros() {
   const uint8_t sreg = SREG;

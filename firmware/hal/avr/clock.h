@@ -10,9 +10,14 @@ namespace hal {
 void clock_init();
 // Safe with interrupts on or off (also inside an ISR).
 uint32_t micros();
-// The low byte of the Timer1 overflow count (one every 32.768 ms): for the main loop's
-// sleep, which wakes for its timeouts only when this has moved.
-uint8_t overflows8();
+// The main loop's wake flag: set (by the interrupts, and by main-loop code that leaves work
+// for the next iteration) when the loop has something to do: a bus transfer to collect or
+// start (twi.cpp), a received byte (uart.cpp), a Timer1 overflow (one every 32.768 ms: its
+// timeouts). The loop sleeps while it is clear and clears it when it wakes; the other
+// interrupts (a sample's bus bytes, the UART sending) leave it alone, so after them the
+// loop's check is one load.
+extern volatile uint8_t g_wake;
+inline void wake_main() { g_wake = 1; }
 
 // Least free RAM since boot: bytes between the end of .bss and the stack that the stack has
 // never reached (RAM is painted with a pattern at reset), counted up to kStackScanMax: that

@@ -4,6 +4,7 @@
 #include <avr/io.h>
 
 #include "board.h"
+#include "clock.h"
 
 namespace {
 // The transmit indices in one byte where the buffer has 256 bytes (the Uno): the UDRE
@@ -50,6 +51,7 @@ ISR(FX_UART_RX_VECT) {
   }
   g_rx[g_rx_head] = b;
   g_rx_head = next;
+  fx::hal::wake_main();
 }
 
 namespace fx {
