@@ -72,14 +72,8 @@ struct Prefetcher {
 constexpr uint8_t kNone = 0xFF;
 Prefetcher g_pf;
 volatile bool g_blocking = false;  // a blocking transfer owns the bus
-// Set by the interrupts when the main loop has something to collect or start (main_due()),
-// cleared by collect() before it looks.
-volatile bool g_main_due = false;
-// ... and the main loop woken for it (clock.h)
-inline void set_main_due() {
-  g_main_due = true;
-  fx::hal::wake_main();
-}
+// The main loop has something to collect or start: wake it (clock.h)
+inline void main_due() { fx::hal::wake_main(); }
 
 constexpr uint8_t kRun = _BV(TWINT) | _BV(TWEN) | _BV(TWIE);
 
@@ -117,7 +111,7 @@ void slot_ended(fx::BusResult r) {
   }
   s.state = kEnded;
   g_pf.run = kNone;
-  set_main_due();
+  main_due();
 }
 
 inline void finish(fx::BusResult r, bool stop) {
@@ -269,7 +263,7 @@ void Twi::start_pending() {
   if (stop_sent() && start_slot(i)) return;
   g_pf.slot[i].result = BusResult::kTimeout;  // the STOP is stuck
   g_pf.slot[i].state = kEnded;
-  set_main_due();
+  main_due();
 }
 
 // Returns, interrupts off, once no prefetch is on the wire: it ends, or outlives its budget
@@ -323,13 +317,11 @@ void Twi::chain_next() {
 void Twi::disarm() {
   g_pf.armed = false;  // no kick from here on
   off_wire();
-  g_main_due = false;  // nothing is collected until arm(): the main loop may sleep
   sei();
 }
 
 bool Twi::collect(Prefetch* out) {
   cli();
-  g_main_due = false;
   if (!g_blocking && g_pf.run == kNone) start_pending();  // its kick found a STOP on the wire
   sei();
   if (overdue()) abort_prefetch();
@@ -354,12 +346,10 @@ void Twi::release() {
   if (s.state == kEnded) {
     s.state = kFree;
     g_pf.take ^= 1;
-    if (g_pf.slot[g_pf.take].state == kEnded) set_main_due();  // the next waits too
+    if (g_pf.slot[g_pf.take].state == kEnded) main_due();  // the next waits too
   }
   sei();
 }
-
-bool Twi::main_due() const { return g_main_due; }
 
 void twi_prefetch_kick(uint32_t drdy_count, uint32_t drdy_t_us) {
   if (!g_pf.armed) return;
@@ -368,7 +358,7 @@ void twi_prefetch_kick(uint32_t drdy_count, uint32_t drdy_t_us) {
   // loop counts it from the gap in the data-ready counts. A read still on the wire a whole
   // period later may be stuck: the main loop looks at its budget now.
   if (s.state != kFree || g_pf.run != kNone || pending_slot() != kNone) {
-    if (g_pf.run != kNone) set_main_due();
+    if (g_pf.run != kNone) main_due();
     return;
   }
   s.drdy_count = drdy_count;
@@ -378,7 +368,7 @@ void twi_prefetch_kick(uint32_t drdy_count, uint32_t drdy_t_us) {
   g_pf.kick ^= 1;
   // else the blocking transfer starts it when it ends; a STOP still on the wire leaves it
   // to the main loop
-  if (!g_blocking && !start_slot(i)) set_main_due();
+  if (!g_blocking && !start_slot(i)) main_due();
 }
 
 void Twi::recover() {

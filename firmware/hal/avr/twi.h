@@ -52,12 +52,10 @@ class Twi final : public Bus {
   };
   bool collect(Prefetch* out);
   void release();
-  // For the main loop's sleep check, which runs with interrupts off and so must be short
-  // (it holds the next data-ready's timestamp back): a read has ended and waits for
-  // collect(), a kick needs the main loop to start its read, or a read was still on the
-  // wire at the next data-ready (collect() then checks its budget; without data-ready,
+  // The interrupts wake the main loop (clock.h, wake_main) when a read has ended and waits
+  // for collect(), a kick needs the main loop to start its read, or a read was still on
+  // the wire at the next data-ready (collect() then checks its budget; without data-ready,
   // the next timer overflow wakes the loop for that).
-  bool main_due() const;
 
   uint16_t errors() const { return errors_; }
   uint16_t recoveries() const { return recoveries_; }
