@@ -43,10 +43,8 @@
 82:
 .endm
 
-; the four int32 a, b, c, d >>= n (arithmetic), n a register in r16-r31 (consumed):
-; whole bytes first, then bits
-.macro SHR_FOUR n, a0, a1, a2, a3, b0, b1, b2, b3, c0, c1, c2, c3, d0, d1, d2, d3
-  SHR_FOUR_BYTES \n, \a0, \a1, \a2, \a3, \b0, \b1, \b2, \b3, \c0, \c1, \c2, \c3, \d0, \d1, \d2, \d3
+; the four int32 a, b, c, d >>= n (arithmetic) a bit at a time, n a register (consumed)
+.macro SHR_FOUR_BITS n, a0, a1, a2, a3, b0, b1, b2, b3, c0, c1, c2, c3, d0, d1, d2, d3
 84:
   tst   \n
   breq  83f
@@ -57,6 +55,13 @@
   dec   \n
   rjmp  84b
 83:
+.endm
+
+; the four int32 a, b, c, d >>= n (arithmetic), n a register in r16-r31 (consumed):
+; whole bytes first, then bits
+.macro SHR_FOUR n, a0, a1, a2, a3, b0, b1, b2, b3, c0, c1, c2, c3, d0, d1, d2, d3
+  SHR_FOUR_BYTES \n, \a0, \a1, \a2, \a3, \b0, \b1, \b2, \b3, \c0, \c1, \c2, \c3, \d0, \d1, \d2, \d3
+  SHR_FOUR_BITS \n, \a0, \a1, \a2, \a3, \b0, \b1, \b2, \b3, \c0, \c1, \c2, \c3, \d0, \d1, \d2, \d3
 .endm
 
 ; acc = the OR of the six bytes at Z+off (Z flag: an int16[3] that is all zero)
@@ -1742,14 +1747,7 @@ direction_body:
   SHL_DROP_FOUR r30, r16, r17, r18, r19, r20, r21, r22, r23, r24, r25, r26, r27, r2, r3, r4, r5, r6, r7, r8, r9
   rjmp  75f
 74:
-  tst   r30
-  breq  75f
-  ASR32 r16, r17, r18, r19
-  ASR32 r20, r21, r22, r23
-  ASR32 r24, r25, r26, r27
-  ASR32 r2, r3, r4, r5
-  dec   r30
-  rjmp  74b
+  SHR_FOUR_BITS r30, r16, r17, r18, r19, r20, r21, r22, r23, r24, r25, r26, r27, r2, r3, r4, r5
 75:
   ROUND_SAT r16, r17, r18, r19, r6, r7
   ROUND_SAT r20, r21, r22, r23, r8, r9
