@@ -112,16 +112,15 @@ void normalize_q(int32_t q[4]) {
   for (uint8_t pass = 0; pass < 2; ++pass) {
 #if defined(__AVR__)
     if (fx_avr_renorm(q) == 0) return;  // the series below, in assembly
+#endif
     int16_t h[4];
     for (uint8_t i = 0; i < 4; ++i) h[i] = hi16(q[i] + 0x8000);
     const int32_t n28 = dot4(h, h);
-#else
-    int16_t h[4], l[4];
+#if !defined(__AVR__)
+    int16_t l[4];
     for (uint8_t i = 0; i < 4; ++i) {
-      h[i] = hi16(q[i] + 0x8000);
       l[i] = static_cast<int16_t>(q[i] - static_cast<int32_t>(h[i]) * 65536L);
     }
-    const int32_t n28 = dot4(h, h);
     const int32_t e = n28 + shr15(dot4(h, l)) - (1L << 28);  // |q|^2 - 1, Q28
     if (e >= -(1L << 20) && e <= (1L << 20)) {              // |e| <= 2^-8
       const int32_t e31 = e * 8;                             // e in Q31
