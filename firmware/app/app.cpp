@@ -471,6 +471,9 @@ void App::run() {
   twi_.init(kTwiHz);
   hal::drdy_init();
   set_sleep_mode(SLEEP_MODE_IDLE);
+  // SE stays set: this loop's SLEEP is the firmware's only one, and setting and clearing
+  // SE around it cost ~5 cycles on each of the ~25 wakes of a 1 kHz sample.
+  sleep_enable();
   sei();
 
   uint32_t now = hal::micros();
@@ -518,10 +521,8 @@ void App::run() {
     // for room, which the second condition watches.
     cli();
     while (!hal::g_wake && !(line_pending_ && reply_fits())) {
-      sleep_enable();
       sei();
       sleep_cpu();
-      sleep_disable();
       cli();
     }
     hal::g_wake = 0;
