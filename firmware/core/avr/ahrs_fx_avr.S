@@ -1186,8 +1186,8 @@ e_row:
   ret
 .size e_row, .-e_row
 
-; v (k->v) = c x m / 2, or += it (op HALF_ST or HALF_ADD): c and m the Q15 vectors at
-; Y+c_off and Y+m_off (Y = k)
+; v (k->v) = c x m / 2, or += it (op HALF_ST or HALF_ADD), or in r2-r13 alone (HALF_REG,
+; HALF_ADD_REG): c and m the Q15 vectors at Y+c_off and Y+m_off (Y = k)
 .macro CROSS_V c_off, m_off, op
   ldd   r16, Y+\c_off
   ldd   r17, Y+\c_off+1
@@ -1202,17 +1202,34 @@ e_row:
   \op  r6, r7, r8, r9, 4
   \op  r10, r11, r12, r13, 8
 .endm
+; acc / 2 (floor), in registers only; or that plus the int32 at Z+off
+.macro HALF_REG a0, a1, a2, a3, off
+  ASR32 \a0, \a1, \a2, \a3
+.endm
+.macro HALF_ADD_REG a0, a1, a2, a3, off
+  ASR32 \a0, \a1, \a2, \a3
+  ldd   r0, Z+\off
+  add   \a0, r0
+  ldd   r0, Z+\off+1
+  adc   \a1, r0
+  ldd   r0, Z+\off+2
+  adc   \a2, r0
+  ldd   r0, Z+\off+3
+  adc   \a3, r0
+.endm
 
-; gradient_body (k r24:r25, mag r22): the gradient terms of ahrs_fx_update:
-;   v = e_g x a / 2, s = radial(e_g, 0, 32767, a)            (cross_into, radial_term)
+; gradient_body (k r24:r25, mag r22): the gradient terms of ahrs_fx_update, then on into
+; direction_regs (u):
+;   s = radial(e_g, 0, 32767, a), v = e_g x a / 2            (radial_term, cross_into)
 ; and with mag, field_terms: h = R m, b_x = sqrt(h_x^2 + h_y^2), e = b_x r0 + h_z r2,
 ;   s += radial(e, b_x, h_z, m), v += e x m / 2.
+; The sums come out as the C++'s in its order (each term is halved on its own); v's last
+; cross product is left in r2-r13 for direction_regs, not stored.
 .type gradient_body, @function
 gradient_body:
   clr   ZERO
   movw  r28, r24                ; Y = k
   mov   r14, r22
-  CROSS_V K_R+12, K_A, HALF_ST   ; v = e_g x a / 2 (e_g = row 2)
   ZK    K_R+12
   XK    K_A
   ldi   r22, 0
@@ -1227,7 +1244,8 @@ gradient_body:
   std   Z+3, r5
   tst   r14
   brne  1f
-  rjmp  9f
+  CROSS_V K_R+12, K_A, HALF_REG  ; 6-DOF: v = e_g x a / 2 (e_g = row 2)
+  rjmp  direction_regs
 1:
   ldd   r16, Y+K_M+0
   ldd   r17, Y+K_M+1
@@ -1283,9 +1301,9 @@ gradient_body:
   ldd   r0, Z+3
   adc   r5, r0
   std   Z+3, r5
-  CROSS_V K_E, K_M, HALF_ADD     ; v += e x m / 2
-9:
-  ret
+  CROSS_V K_R+12, K_A, HALF_ST   ; v = e_g x a / 2
+  CROSS_V K_E, K_M, HALF_ADD_REG ; v += e x m / 2
+  rjmp  direction_regs
 .size gradient_body, .-gradient_body
 
 ; p = a b, a signed (al, ah in r16-r23), b unsigned (bl in r16-r23), 32 bit, p0 even
@@ -1624,14 +1642,19 @@ increment_body:
   movw  \d0, \a0
 .endm
 
-; direction_body (k r24:r25): (44) u = (s, v) / |(s, v)| as in ahrs_fx_update: s (Q27)
-; saturated to the Q29 range and times 4, normalize_n of (4 s, v), then unit_tail into u.
-; u = 0 when (s, v) = 0. All four values stay in registers: 4 s in
-; r16-r19, v0 r20-r23, v1 r24-r27, v2 r2-r5; the words g into r6-r13.
-.type direction_body, @function
-direction_body:
-  clr   ZERO
-  movw  r28, r24
+; direction_regs (Y = k, v0 r2-r5, v1 r6-r9, v2 r10-r13, from gradient_body): (44)
+; u = (s, v) / |(s, v)| as in ahrs_fx_update: s (Q27, k->s) saturated to the Q29 range and
+; times 4, normalize_n of (4 s, v), then unit_tail into u. u = 0 when (s, v) = 0. All four
+; values stay in registers: 4 s in r16-r19, v0 r20-r23, v1 r24-r27, v2 r2-r5; the words g
+; into r6-r13.
+.type direction_regs, @function
+direction_regs:
+  movw  r20, r2
+  movw  r22, r4
+  movw  r24, r6
+  movw  r26, r8
+  movw  r2, r10
+  movw  r4, r12
   adiw  r28, K_V                ; Y = k->v (ldd reaches 63 bytes)
   ldd   r16, Y+K_S-K_V
   ldd   r17, Y+K_S-K_V+1
@@ -1659,18 +1682,6 @@ direction_body:
   rol   r17
   rol   r18
   rol   r19                     ; 4 s
-  ldd   r20, Y+0
-  ldd   r21, Y+1
-  ldd   r22, Y+2
-  ldd   r23, Y+3
-  ldd   r24, Y+4
-  ldd   r25, Y+5
-  ldd   r26, Y+6
-  ldd   r27, Y+7
-  ldd   r2, Y+8
-  ldd   r3, Y+9
-  ldd   r4, Y+10
-  ldd   r5, Y+11
   clr   r10
   clr   r11
   movw  r12, r10
@@ -1770,7 +1781,7 @@ direction_body:
   mov   r14, r30
   sbiw  r28, K_V - K_U          ; Y = u
   rjmp  unit_tail
-.size direction_body, .-direction_body
+.size direction_regs, .-direction_regs
 
 
 ; six bytes from the pointer register `from` to `to` (both advanced); clobbers r0, r19
@@ -2121,9 +2132,7 @@ fx_avr_fuse:
   ARGW  r24, r25, ARG_K
   ARG   r22, ARG_MODE
   andi  r22, FUSE_MAG
-  call  gradient_body
-  ARGW  r24, r25, ARG_K
-  call  direction_body
+  call  gradient_body           ; and direction_regs: u
 1:
   ARGW  r24, r25, ARG_S
   ARGW  r22, r23, ARG_K
