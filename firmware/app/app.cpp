@@ -471,9 +471,7 @@ void App::run() {
   twi_.init(kTwiHz);
   hal::drdy_init();
   set_sleep_mode(SLEEP_MODE_IDLE);
-  // SE stays set: this loop's SLEEP is the firmware's only one, and setting and clearing
-  // SE around it cost ~5 cycles on each of the ~25 wakes of a 1 kHz sample.
-  sleep_enable();
+  sleep_enable();  // for good: the main loop's SLEEP is the only one (below)
   sei();
 
   uint32_t now = hal::micros();
@@ -518,12 +516,34 @@ void App::run() {
     // read, the UART sending; ~20 a sample at 1 kHz) only put the CPU back to sleep. The
     // check runs with interrupts off, so it is a few loads (it holds the next data-ready's
     // timestamp back). poll_commands() has read every received byte unless its line waits
-    // for room, which the second condition watches.
+    // for room, which the second condition watches (only this loop sets line_pending_).
+    //
+    // SE stays set (this is the firmware's only SLEEP). sei's next instruction, SLEEP, runs
+    // before any pending interrupt; the one after SLEEP must not be cli: simavr does not
+    // sleep when an interrupt is pending, services none during the instruction after SEI,
+    // and so with "sei; sleep; cli" never services a pending one (the emulated board then
+    // hangs awake). A board sleeps and wakes at once.
     cli();
-    while (!hal::g_wake && !(line_pending_ && reply_fits())) {
-      sei();
-      sleep_cpu();
-      cli();
+    if (line_pending_) {
+      while (!hal::g_wake && !reply_fits()) {
+        __asm__ __volatile__("sei\n\tsleep\n\tnop" ::: "memory");
+        cli();
+      }
+    } else {
+      // the flag alone, 9 cycles a wake (~25 wakes a sample at 1 kHz; avr-gcc's layout of
+      // the loop above took 15)
+      __asm__ __volatile__(
+          "1: cli\n\t"
+          "lds  __tmp_reg__, %[wake]\n\t"
+          "tst  __tmp_reg__\n\t"
+          "brne 2f\n\t"
+          "sei\n\t"
+          "sleep\n\t"
+          "rjmp 1b\n"
+          "2:"
+          :
+          : [wake] "i"(&hal::g_wake)
+          : "memory");
     }
     hal::g_wake = 0;
     sei();
