@@ -1498,7 +1498,9 @@ sat16_sub:
 .size sat16_sub, .-sat16_sub
 
 ; From t (r2-r5): p = (t + 0x8000) >> 16 clamped to +-p_max (r14 |= 1 then) into
-; r24:r25; the residue t - p 2^16 into r2:r3 (0 when it does not fit int16).
+; r24:r25; the residue t - p 2^16 into r2:r3 (0 when it does not fit int16). Unclamped,
+; the residue is t's low word as it is: p 2^16 <= t + 2^15 < (p + 1) 2^16, so it is in
+; [-2^15, 2^15) and always fits.
 .type pstep_sub, @function
 pstep_sub:
   movw  r24, r4
@@ -1521,12 +1523,13 @@ pstep_sub:
   sbc   r21, r7                 ; -p_max
   cp    r20, r24
   cpc   r21, r25
-  brlt  4f
+  brge  7f
+  ret                           ; within +-p_max: the residue is r2:r3
+7:
   movw  r24, r20                ; p <= -p_max
 3:
   ldi   r20, 1
   or    r14, r20
-4:
   sub   r4, r24
   sbc   r5, r25                 ; high word of t - p 2^16
   mov   r0, r3
