@@ -519,10 +519,10 @@ void App::run() {
     // for room, which the second condition watches (only this loop sets line_pending_).
     //
     // SE stays set (this is the firmware's only SLEEP). sei's next instruction, SLEEP, runs
-    // before any pending interrupt; the one after SLEEP must not be cli: simavr does not
-    // sleep when an interrupt is pending, services none during the instruction after SEI,
-    // and so with "sei; sleep; cli" never services a pending one (the emulated board then
-    // hangs awake). A board sleeps and wakes at once.
+    // before any pending interrupt, which then wakes the CPU at once. The instruction after
+    // SLEEP must not be cli: simavr does not sleep while an interrupt is pending, and with
+    // "sei; sleep; cli" it never services it (the emulated board spins awake;
+    // docs/emulator.md).
     cli();
     if (line_pending_) {
       while (!hal::g_wake && !reply_fits()) {

@@ -1223,8 +1223,9 @@ e_row:
 ;   s = radial(e_g, 0, 32767, a), v = e_g x a / 2            (radial_term, cross_into)
 ; and with mag, field_terms: h = R m, b_x = sqrt(h_x^2 + h_y^2), e = b_x r0 + h_z r2,
 ;   s += radial(e, b_x, h_z, m), v += e x m / 2.
-; The sums come out as the C++'s in its order (each term is halved on its own); v's last
-; cross product is left in r2-r13 for direction_regs, not stored.
+; The terms come in another order than the C++'s, the same integers: each is halved on
+; its own before the sums. v's last sum is left in r2-r13 for direction_regs, not stored
+; (k->v keeps e_g x a / 2).
 .type gradient_body, @function
 gradient_body:
   clr   ZERO
