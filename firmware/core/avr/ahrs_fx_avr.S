@@ -1130,6 +1130,24 @@ sqrt_sub:
   subi  r24, 8
   rjmp  6b
 7:
+  cpi   r24, 4
+  brlo  71f
+  clr   r6                      ; 4..7 bits: << (8 - n) into a fifth byte, the low one
+  subi  r24, 8                  ; dropped (k = 1, the usual field, takes 7: one step)
+70:
+  lsl   r2
+  rol   r3
+  rol   r4
+  rol   r5
+  rol   r6
+  inc   r24
+  brne  70b
+  mov   r2, r3
+  mov   r3, r4
+  mov   r4, r5
+  mov   r5, r6
+  rjmp  8f
+71:
   tst   r24
   breq  8f
   lsr   r5
@@ -1137,7 +1155,7 @@ sqrt_sub:
   ror   r3
   ror   r2
   dec   r24
-  rjmp  7b
+  rjmp  71b
 8:
   ldi   r24, 1
   add   r2, r24
