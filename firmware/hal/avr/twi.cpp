@@ -15,9 +15,9 @@ struct Transfer {
   uint8_t sla;  // 7-bit address << 1
   const uint8_t* tx;
   uint8_t ntx;
-  uint8_t* rx;
-  uint8_t nrx;
-  uint8_t index;
+  uint8_t* rx;    // where the next received byte goes (moved on by each)
+  uint8_t nrx;    // the bytes still to receive
+  uint8_t index;  // the register bytes sent
   volatile bool done;
   volatile fx::BusResult result;
 };
@@ -188,7 +188,7 @@ void fx_twi_event() {
       finish(fx::BusResult::kNackData, true);
       break;
     case TW_MR_DATA_NACK:  // the last byte, not acknowledged, so the slave lets go of SDA
-      g_xfer.rx[g_xfer.index++] = TWDR;
+      *g_xfer.rx = TWDR;
       finish(fx::BusResult::kOk, true);
       break;
     case TW_MT_ARB_LOST:  // == TW_MR_ARB_LOST

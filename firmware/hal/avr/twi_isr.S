@@ -36,32 +36,26 @@ TWI_vect:
   breq  .Lmr_sla
   rjmp  .Lslow
 
-.Ldata:                         ; rx[index++] = TWDR; NACK the next byte if it is the last
-  push  r25
+.Ldata:                         ; *rx++ = TWDR, --nrx; NACK the next byte if it is the last
   push  r30
   push  r31
   lds   r30, X + TWI_X_RX
   lds   r31, X + TWI_X_RX + 1
-  lds   r24, X + TWI_X_INDEX
-  add   r30, r24
-  brcc  4f
-  inc   r31
-4:
-  lds   r25, _SFR_MEM_ADDR(TWDR)
-  st    Z, r25
-  inc   r24
-  sts   X + TWI_X_INDEX, r24
-  inc   r24                     ; index + 1
-  lds   r25, X + TWI_X_NRX
-  cp    r24, r25
-  ldi   r24, RUN | _BV(TWEA)
-  brlo  .Lset3
+  lds   r24, _SFR_MEM_ADDR(TWDR)
+  st    Z+, r24
+  sts   X + TWI_X_RX, r30
+  sts   X + TWI_X_RX + 1, r31
+  lds   r24, X + TWI_X_NRX
+  dec   r24
+  sts   X + TWI_X_NRX, r24
+  cpi   r24, 2                  ; two or more still to come: ACK the next
+  ldi   r24, RUN | _BV(TWEA)    ; (ldi leaves the flags alone)
+  brsh  .Lset2
   ldi   r24, RUN
-.Lset3:
+.Lset2:
   sts   _SFR_MEM_ADDR(TWCR), r24
   pop   r31
   pop   r30
-  pop   r25
   pop   r24
   out   _SFR_IO_ADDR(SREG), r24
   pop   r24
@@ -121,6 +115,15 @@ TWI_vect:
   pop   r30
   pop   r25
   rjmp  .Lslow
+.Lset3:                         ; (.Ltx's end: r25, r30, r31 saved)
+  sts   _SFR_MEM_ADDR(TWCR), r24
+  pop   r31
+  pop   r30
+  pop   r25
+  pop   r24
+  out   _SFR_IO_ADDR(SREG), r24
+  pop   r24
+  reti
 
 .Lslow:                         ; fx_twi_event(), an ordinary C function: the registers
   push  r0                      ; it may clobber are saved around the call
