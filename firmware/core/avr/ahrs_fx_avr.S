@@ -1749,11 +1749,30 @@ direction_regs:
   cpi   r30, 0x80
   brlo  8f
 7:
-  lsr   r12                     ; mx >= 2^15: a bit at a time
-  ror   r11
-  ror   r10
-  inc   r14
-  rjmp  6b
+  ; mx >= 2^15 (r13 = 0, r12 < 0x80): it takes 1 + the bit length of r12 right shifts
+  ; to reach [2^14, 2^15), counted here without making them; then l = 0 and r > 0
+  mov   r30, r12
+  ldi   r31, 1
+  cpi   r30, 0x10
+  brlo  71f
+  subi  r31, -4
+  swap  r30
+  andi  r30, 0x0F
+71:
+  cpi   r30, 0x04
+  brlo  72f
+  subi  r31, -2
+  lsr   r30
+  lsr   r30
+72:
+  cpi   r30, 0x02
+  brlo  73f
+  subi  r31, -1
+  lsr   r30
+73:
+  add   r31, r30                ; (r30 is 0 or 1 now)
+  add   r14, r31
+  rjmp  18f
 8:
   clr   r31                     ; l
 9:
