@@ -1860,6 +1860,14 @@ direction_regs:
   ldd   \lo, Z+\off
   ldd   \hi, Z+\off+1
 .endm
+; the same with Z = SP already (after an ARG or ARGW that nothing since has moved Z from)
+.macro ARGZ reg, off
+  ldd   \reg, Z+\off
+.endm
+.macro ARGWZ lo, hi, off
+  ldd   \lo, Z+\off
+  ldd   \hi, Z+\off+1
+.endm
 
 ; T = the int16 at X (advanced) sits at a rail: 32767 or -32768 (saturated(), ahrs_fx.cpp)
 .macro RAIL
@@ -2102,14 +2110,14 @@ fx_avr_fuse:
   ARGW  r24, r25, ARG_RAW
   adiw  r24, RAW_ACCEL
   ldi   r22, 1
-  ARGW  r20, r21, ARG_K
+  ARGWZ r20, r21, ARG_K
   subi  r20, lo8(-(K_A))
   sbci  r21, hi8(-(K_A))
   set                           ; |f|^2 is still in r2-r5
   call  unit3_body              ; a = -f / |f|
   ARGW  r24, r25, ARG_K
   ldi   r22, 2
-  ARG   r18, ARG_MODE
+  ARGZ  r18, ARG_MODE
   sbrc  r18, FUSE_MAG_BIT
   ldi   r22, 0
   call  rotation_body
@@ -2171,29 +2179,29 @@ fx_avr_fuse:
   call  unit3_body              ; m / |m|
 2:
   ARGW  r24, r25, ARG_K
-  ARG   r22, ARG_MODE
+  ARGZ  r22, ARG_MODE
   andi  r22, FUSE_MAG
   call  gradient_body           ; and direction_regs: u
 1:
   ARGW  r24, r25, ARG_S
-  ARGW  r22, r23, ARG_K
-  ARGW  r20, r21, ARG_RAW            ; gyro is at raw
-  ARG   r18, ARG_MODE
+  ARGWZ r22, r23, ARG_K
+  ARGWZ r20, r21, ARG_RAW            ; gyro is at raw
+  ARGZ  r18, ARG_MODE
   andi  r18, FUSE_ZETA
-  ARGW  r16, r17, ARG_DTC
+  ARGWZ r16, r17, ARG_DTC
   call  increment_body
   in    r30, 0x3D
   in    r31, 0x3E
   std   Z+ARG_CLAMPED, r24
-  ARGW  r24, r25, ARG_S
-  ARGW  r22, r23, ARG_K
-  ARGW  r20, r21, ARG_DTC
+  ARGWZ r24, r25, ARG_S
+  ARGWZ r22, r23, ARG_K
+  ARGWZ r20, r21, ARG_DTC
   call  integrate_body
   lsr   r24                     ; FUSE_SLOW (bit 7) from bit 0
   ror   r24
   ARG   r25, ARG_FLAGS
   or    r24, r25
-  ARG   r25, ARG_CLAMPED
+  ARGZ  r25, ARG_CLAMPED
   tst   r25
   breq  .Lout
   ori   r24, F_DT_CLAMPED
