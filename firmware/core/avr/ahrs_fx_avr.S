@@ -2206,17 +2206,14 @@ fx_avr_fuse:
   breq  .Lout
   ori   r24, F_DT_CLAMPED
 .Lout:
-  pop   r0
-  pop   r0
-  pop   r0
-  pop   r0
-  pop   r0
-  pop   r0
-  pop   r0
-  pop   r0
-  pop   r0
-  pop   r0
-  pop   r0
+  in    r28, 0x3D               ; the frame's 11 bytes off the stack (POP_ALL restores Y)
+  in    r29, 0x3E
+  adiw  r28, 11
+  in    r0, 0x3F
+  cli                           ; SP's two halves written as avr-gcc's epilogues do: SREG
+  out   0x3E, r29               ; back between them, its I taking effect one instruction
+  out   0x3F, r0                ; later
+  out   0x3D, r28
   clr   r1
   POP_ALL
   ret
