@@ -1565,10 +1565,10 @@ pstep_sub:
   ret
 .size pstep_sub, .-pstep_sub
 
-; increment_body (s r24:r25, k r22:r23, gyro r20:r21, zeta r18, the dt constants
-; r16:r17) -> r24:
-; the bias update (47), (48) when zeta and u_v != 0, then increment(): returns 1 when p
-; was clamped.
+; increment_body (s r24:r25, k r22:r23, gyro r20:r21, the mode's FUSE_ZETA and
+; FUSE_ACCEL bits r18, the dt constants r16:r17) -> r24:
+; the bias update (47), (48) when zeta is on and there is a gradient, then increment():
+; returns 1 when p was clamped.
 .type increment_body, @function
 increment_body:
   clr   ZERO
@@ -1576,13 +1576,9 @@ increment_body:
   movw  r30, r22                ; Z = k
   movw  r6, r20                 ; gyro (X later)
   movw  r8, r16                 ; the dt constants (until kdt)
-  tst   r18
-  brne  2f
-  rjmp  1f
-2:
-  ANY3W r24, r25, K_U+2         ; u_v != 0
-  brne  3f
-  rjmp  1f
+  cpi   r18, FUSE_ZETA | FUSE_ACCEL
+  breq  3f                      ; zeta on, and a gradient: without one u = 0, and a bias
+  rjmp  1f                      ; step with u_v = 0 changes nothing (the C++ tests u_v)
 3:
   movw  r26, r8
   adiw  r26, D_ZDT
@@ -2187,7 +2183,7 @@ fx_avr_fuse:
   ARGWZ r22, r23, ARG_K
   ARGWZ r20, r21, ARG_RAW            ; gyro is at raw
   ARGZ  r18, ARG_MODE
-  andi  r18, FUSE_ZETA
+  andi  r18, FUSE_ZETA | FUSE_ACCEL
   ARGWZ r16, r17, ARG_DTC
   call  increment_body
   in    r30, 0x3D
