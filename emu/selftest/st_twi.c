@@ -348,6 +348,39 @@ static void probes(void)
 	st_check("woken by Timer0", t0_overflows == 1);
 }
 
+/* SLEEP with an interrupt already pending, as simavr runs it (docs/emulator.md): after
+   "sei; sleep; nop" it is serviced; after "sei; sleep; cli" it is not, where a chip would
+   sleep, wake at once and service it. The firmware's main loop keeps an instruction
+   between its SLEEP and CLI for this. */
+static void sleep_pending(void)
+{
+	uint8_t n, still;
+
+	set_sleep_mode(SLEEP_MODE_IDLE);
+	sleep_enable();
+	TCCR0A = 0;
+	TCNT0 = 0;
+	TIFR0 = 1 << TOV0;
+	TIMSK0 = 1 << TOIE0;
+	TCCR0B = 1 << CS00;			/* clk / 1: an overflow every 256 cycles */
+	while (!(TIFR0 & (1 << TOV0)))		/* pending, with interrupts off */
+		;
+	t0_overflows = 0;
+	__asm__ __volatile__("sei\n\tsleep\n\tnop\n\tcli" ::: "memory");
+	st_check("pending interrupt serviced after sei; sleep; nop", t0_overflows == 1);
+	while (!(TIFR0 & (1 << TOV0)))
+		;
+	t0_overflows = 0;
+	__asm__ __volatile__("sei\n\tsleep\n\tcli" ::: "memory");
+	n = t0_overflows;
+	still = (TIFR0 & (1 << TOV0)) != 0;
+	TCCR0B = 0;
+	TIMSK0 = 0;
+	TIFR0 = 1 << TOV0;
+	sleep_disable();
+	st_check("simavr: not serviced after sei; sleep; cli", n == 0 && still);
+}
+
 int main(void)
 {
 	st_init();
@@ -357,5 +390,6 @@ int main(void)
 	samples();
 	irq_driven();
 	probes();
+	sleep_pending();
 	st_done();
 }
