@@ -78,11 +78,16 @@ def run_probes(board: str, elf: Path, seconds: float = BENCH_SECONDS) -> dict:
     return res.raw.get("probes", {})
 
 
+def _stats(probe: dict, keys=("min", "median", "max")) -> dict:
+    """A probe's figures (the emulator's report) as integers."""
+    return {k: int(probe[k]) for k in keys}
+
+
 def _named(probes: dict) -> dict:
     missing = [pid for pid in PROBES if pid not in probes]
     if missing:
         raise FatalError(f"the benchmark reported no probe {', '.join(missing)}")
-    return {name: {k: int(probes[pid][k]) for k in ("min", "median", "max", "count")}
+    return {name: _stats(probes[pid], ("min", "median", "max", "count"))
             for pid, name in PROBES.items()}
 
 
@@ -155,8 +160,8 @@ def rate_trial(board: str, rate_hz: int, seconds: float = TRIAL_SECONDS,
     return {
         "rate_hz": rate_hz,
         "period_cycles": int(period),
-        "sample_cycles": {k: int(sample[k]) for k in ("min", "median", "max", "count")},
-        "update_cycles": {k: int(probes[PROBE_UPDATE][k]) for k in ("min", "median", "max")}
+        "sample_cycles": _stats(sample, ("min", "median", "max", "count")),
+        "update_cycles": _stats(probes[PROBE_UPDATE])
         if PROBE_UPDATE in probes else None,
         "cpu_share": sample["median"] / period,
         "cpu_share_max": sample["max"] / period,
@@ -207,17 +212,14 @@ def run_bench(board: str) -> dict:
         "board": b.name,
         "mcu": b.mcu,
         "clock_hz": b.clock_hz,
-        "cycles": {k: {s: v[s] for s in ("min", "median", "max")} for k, v in cycles.items()},
-        "float_cycles": {k: {s: v[s] for s in ("min", "median", "max")}
-                         for k, v in fcycles.items()},
+        "cycles": {k: _stats(v) for k, v in cycles.items()},
+        "float_cycles": {k: _stats(v) for k, v in fcycles.items()},
         "samples": cycles["update9"]["count"],
         # the same updates with dt alternating 10013 / 10014 us, as a board's intervals do
-        "cycles_board_dt": {"update9": {s: int(core[PROBE_BOARD_DT][s])
-                                        for s in ("min", "median", "max")}}
+        "cycles_board_dt": {"update9": _stats(core[PROBE_BOARD_DT])}
         if PROBE_BOARD_DT in core else None,
         # at 1 kHz, the field renewed every tenth update (its unit vector kept meanwhile)
-        "cycles_1khz_held_field": {"update9": {s: int(core[PROBE_HELD_FIELD][s])
-                                               for s in ("min", "median", "max")}}
+        "cycles_1khz_held_field": {"update9": _stats(core[PROBE_HELD_FIELD])}
         if PROBE_HELD_FIELD in core else None,
         "speedup_vs_float": {k: round(fcycles[k]["median"] / cycles[k]["median"], 2)
                              for k in cycles},
