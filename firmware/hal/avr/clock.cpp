@@ -82,7 +82,6 @@ void clock_init() {
   TIMSK1 = _BV(TOIE1);
 }
 
-
 uint32_t micros() {
   const uint8_t sreg = SREG;
   cli();
