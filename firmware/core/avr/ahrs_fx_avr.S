@@ -438,7 +438,8 @@ fx_avr_renorm:
 
 
 ; q30_to_q15's first steps on v in r24-r27: v + 0x4000 (as v - 0xFFFFC000), to `sat` on
-; signed overflow, else bits 30..15 into r27:r26 and bit 31 into C.
+; signed overflow (+1 saturates), else bits 30..15 into r27:r26 and bit 31 into C. The
+; result fits int16 when bits 31 and 30 agree: V clear, since ROL sets V = N xor C.
 .macro Q15_HEAD sat
   subi  r25, 0xC0
   sbci  r26, 0xFF
@@ -458,22 +459,17 @@ q15_of_2x:
 .type q15_of, @function
 q15_of:
   Q15_HEAD 2f
-  brcs  1f
-  sbrc  r27, 7
-  rjmp  2f                      ; >= 2^30: +1 saturates
+  brvs  1f                      ; beyond int16: saturated on the sign, C
   movw  r24, r26
   ret
 1:
-  sbrs  r27, 7
-  rjmp  3f                      ; < -2^30
-  movw  r24, r26
-  ret
+  brcs  3f
 2:
-  ldi   r24, 0xFF
+  ldi   r24, 0xFF               ; >= 2^30: 32767
   ldi   r25, 0x7F
   ret
 3:
-  ldi   r24, 0x00
+  ldi   r24, 0x00               ; < -2^30: -32768
   ldi   r25, 0x80
   ret
 
@@ -2068,9 +2064,7 @@ fx_avr_fuse:
   ld    r26, Y+
   ld    r27, Y+
   Q15_HEAD 12f                  ; q15_of in line
-  brcs  11f
-  sbrc  r27, 7
-  rjmp  12f                     ; >= 2^30: +1 saturates
+  brvs  11f                     ; beyond int16
 10:
   st    Z+, r26
   st    Z+, r27
@@ -2078,13 +2072,12 @@ fx_avr_fuse:
   brne  9b
   rjmp  13f
 11:
-  sbrc  r27, 7
-  rjmp  10b
+  brcc  12f
   ldi   r26, 0x00               ; < -2^30
   ldi   r27, 0x80
   rjmp  10b
 12:
-  ldi   r26, 0xFF
+  ldi   r26, 0xFF               ; >= 2^30: +1 saturates
   ldi   r27, 0x7F
   rjmp  10b
 13:
