@@ -954,19 +954,18 @@ unit3_body:
   ret
 .size unit3_body, .-unit3_body
 
-; a = diff_q14(a, b) = ((int32) a - b) >> 1: the 16-bit difference with its true sign
-; (S = N xor V) shifted back in.
-.macro DIFFQ14 al, ah, bl, bh
+; a = diff_q14 of the int16 a and b = ((int32) a - b) >> 1, from a and b with bit 15
+; flipped (x + 2^15, offset binary): their 16-bit difference is a - b's, and its borrow
+; is the sign of a - b, which ROR shifts back in.
+.macro DIFFQ14F al, ah, bl, bh
   sub   \al, \bl
   sbc   \ah, \bh
-  brlt  1f
-  clc
-  rjmp  2f
-1:
-  sec
-2:
   ror   \ah
   ror   \al
+.endm
+; x (in r16-r31) += 2^15 mod 2^16: bit 15 flipped
+.macro FLIP15 xh
+  subi  \xh, 0x80
 .endm
 
 ; the int32 at Z+off = acc / 2 (floor), or += it
@@ -1025,33 +1024,39 @@ cross_sub:
 
 ; radial_term: r2-r5 = (sum d_i f_i) / 2 (floor), d = (diff_q14(c0, ref0), c1 >> 1,
 ; diff_q14(c2, ref2)), f_i = diff_q14(c_i, meas_i); Z = c, X = meas, ref0 r22:r23,
-; ref2 r24:r25. Clobbers r16-r21, Z, X.
+; ref2 r24:r25, both with bit 15 flipped (FLIP15). Clobbers r16-r21, Z, X.
 .type radial_sub, @function
 radial_sub:
   ld    r16, Z+
   ld    r17, Z+
+  FLIP15 r17
   movw  r18, r16
   ld    r20, X+
   ld    r21, X+
-  DIFFQ14 r16, r17, r22, r23
-  DIFFQ14 r18, r19, r20, r21
+  FLIP15 r21
+  DIFFQ14F r16, r17, r22, r23
+  DIFFQ14F r18, r19, r20, r21
   MULSS r2, r3, r4, r5, r16, r17, r18, r19
   ld    r16, Z+
   ld    r17, Z+
   movw  r18, r16
+  FLIP15 r19
   ld    r20, X+
   ld    r21, X+
+  FLIP15 r21
   asr   r17
   ror   r16
-  DIFFQ14 r18, r19, r20, r21
+  DIFFQ14F r18, r19, r20, r21
   MACC  r2, r3, r4, r5, r16, r17, r18, r19
   ld    r16, Z+
   ld    r17, Z+
+  FLIP15 r17
   movw  r18, r16
   ld    r20, X+
   ld    r21, X+
-  DIFFQ14 r16, r17, r24, r25
-  DIFFQ14 r18, r19, r20, r21
+  FLIP15 r21
+  DIFFQ14F r16, r17, r24, r25
+  DIFFQ14F r18, r19, r20, r21
   MACC  r2, r3, r4, r5, r16, r17, r18, r19
   asr   r5
   ror   r4
@@ -1248,9 +1253,9 @@ gradient_body:
   ZK    K_R+12
   XK    K_A
   ldi   r22, 0
-  ldi   r23, 0
+  ldi   r23, 0x80               ; 0 and 32767, bit 15 flipped
   ldi   r24, 0xFF
-  ldi   r25, 0x7F
+  ldi   r25, 0xFF
   rcall radial_sub
   ZK    K_S
   std   Z+0, r2
@@ -1302,6 +1307,8 @@ gradient_body:
   XK    K_M
   movw  r22, r12
   movw  r24, r10
+  FLIP15 r23
+  FLIP15 r25
   rcall radial_sub
   ZK    K_S
   ldd   r0, Z+0
