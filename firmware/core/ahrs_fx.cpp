@@ -191,8 +191,8 @@ struct Work {
 #define FX_AT(T, f, off) static_assert(__builtin_offsetof(T, f) == (off), #f)
 FX_AT(AhrsFx, q_q30, S_Q);
 FX_AT(AhrsFx, gyro_bias_q16, S_BIAS);
-FX_AT(AhrsFx, gyro_resid_q16, S_GRESID);
-FX_AT(AhrsFx, p_resid, S_PRESID);
+FX_AT(AhrsFx, gyro_resid_q16_ob, S_GRESID);
+FX_AT(AhrsFx, p_resid_q16_ob, S_PRESID);
 FX_AT(AhrsFx, dtc, S_DTC);
 FX_AT(AhrsFx, dt_slot, S_DT_SLOT);
 FX_AT(AhrsFx, mag_in, S_MAG_IN);
@@ -301,22 +301,27 @@ __attribute__((noinline)) void field_terms(Work* k) {
 
 #endif
 
+// A sigma-delta residue in [-2^15, 2^15) as the state keeps it: offset binary.
+FX_INLINE uint16_t resid_ob(int32_t r) { return static_cast<uint16_t>(r + 0x8000); }
+FX_INLINE int32_t resid_of(uint16_t ob) { return static_cast<int32_t>(ob) - 0x8000; }
+
 #if !defined(__AVR__)
 // The per-axis p: rate (counts, sigma-delta) times kdt plus the gradient, rounded to
 // int16 with its residue carried (sigma-delta). i = 0 is the scalar part (gradient only).
+// (The AVR keeps t + 2^15, whose high word is p and low word the new residue's offset
+// binary; and resid + 2^15 - (uint16) bias, whose borrow is -carry.)
 __attribute__((noinline)) uint8_t increment(AhrsFx* s, Work* k, const int16_t gyro[3]) {
   const AhrsFxDt& d = s->dtc[s->dt_slot];
   uint8_t clamped = 0;
   for (uint8_t i = 0; i < 4; ++i) {
-    int32_t t = s->p_resid[i] - mulhi_round_s16_u32(k->u[i], d.bdt);  // (43)
+    int32_t t = resid_of(s->p_resid_q16_ob[i]) - mulhi_round_s16_u32(k->u[i], d.bdt);  // (43)
     if (i > 0) {
       // (49): rate = counts - bias, to whole counts with the residue carried
       const int32_t bias = s->gyro_bias_q16[i - 1];
-      const int32_t acc =
-          static_cast<int32_t>(s->gyro_resid_q16[i - 1]) - static_cast<uint16_t>(bias);
+      const int32_t acc = resid_of(s->gyro_resid_q16_ob[i - 1]) - static_cast<uint16_t>(bias);
       const int32_t carry = (acc + 32768) >> 16;
       const int16_t rate = sat16(static_cast<int32_t>(gyro[i - 1]) - hi16(bias) + carry);
-      s->gyro_resid_q16[i - 1] = static_cast<int16_t>(acc - carry * 65536L);
+      s->gyro_resid_q16_ob[i - 1] = resid_ob(acc - carry * 65536L);
       t += mul_su(rate, d.kdt);  // (12): omega dt / 2, in p units with 16 fraction bits
     }
     int32_t p = (t + 0x8000) >> 16;
@@ -330,7 +335,7 @@ __attribute__((noinline)) uint8_t increment(AhrsFx* s, Work* k, const int16_t gy
     }
     k->p[i] = static_cast<int16_t>(p);
     const int32_t r = t - p * 65536L;
-    s->p_resid[i] = (r >= -32768 && r <= 32767) ? static_cast<int16_t>(r) : static_cast<int16_t>(0);
+    s->p_resid_q16_ob[i] = resid_ob((r >= -32768 && r <= 32767) ? r : 0);
   }
   return clamped;
 }
@@ -483,7 +488,7 @@ __attribute__((noinline)) uint8_t initialise(AhrsFx* s, const ImuRaw& raw, uint8
   unit3(raw.accel, true, k.a);
   if (mag_ok) unit3(raw.mag, false, k.m);
   if (!initial_q(s, &k, mag_ok)) flags |= kAhrsMagUnused | kAhrsHeadingUnaligned;
-  for (uint8_t i = 0; i < 4; ++i) s->p_resid[i] = 0;
+  for (uint8_t i = 0; i < 4; ++i) s->p_resid_q16_ob[i] = resid_ob(0);
   s->flags = flags;
   return flags;
 }
@@ -508,9 +513,9 @@ void ahrs_fx_init(AhrsFx* s, const AhrsFxSettings* c) {
   s->q_q30[1] = s->q_q30[2] = s->q_q30[3] = 0;
   for (uint8_t i = 0; i < 3; ++i) {
     s->gyro_bias_q16[i] = 0;
-    s->gyro_resid_q16[i] = 0;
+    s->gyro_resid_q16_ob[i] = resid_ob(0);
   }
-  for (uint8_t i = 0; i < 4; ++i) s->p_resid[i] = 0;
+  for (uint8_t i = 0; i < 4; ++i) s->p_resid_q16_ob[i] = resid_ob(0);
   s->flags = kAhrsInitialising;
   s->gyro_us_q16 = gyro_us_q16_for(c->gyro_fs);
   s->beta_us_q16 = mulhi_u32_u16(kBetaC, c->beta_q16);

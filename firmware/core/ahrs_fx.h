@@ -81,8 +81,12 @@ struct AhrsFxDt {
 struct AhrsFx {
   int32_t q_q30[4];
   int32_t gyro_bias_q16[3];
-  int16_t gyro_resid_q16[3];  // sigma-delta residue of the rate rounding (Q16 counts)
-  int16_t p_resid[4];         // sigma-delta residue of the body increment (Q16 of 2^-S rad)
+  // The sigma-delta residues, in [-2^15, 2^15), stored in offset binary (residue + 2^15,
+  // so 0x8000 is a residue of 0): of the rate rounding (Q16 counts) and of the body
+  // increment (Q16 of 2^-S rad). In that form the AVR's borrows and high words are the
+  // roundings' carries (ahrs_fx.cpp, increment).
+  uint16_t gyro_resid_q16_ob[3];
+  uint16_t p_resid_q16_ob[4];
   uint8_t flags;
   // Derived from the settings by ahrs_fx_init:
   uint32_t gyro_us_q16;   // half angle per count per us: Q2.30 rad * 2^16 ... see .cpp

@@ -1439,52 +1439,43 @@ clamp30:
   ret
 
 ; One component of the body increment p (increment, ahrs_fx.cpp). Y = s, Z = k, X = gyro
-; (advanced when GYRO), bdt r10-r13, kdt r8:r9, p_max r6:r7, r14 |= 1 when clamped.
+; (advanced when GYRO), bdt r10-r13, kdt r8:r9, p_max r6:r7, r14 |= 1 when clamped. The
+; residues are in offset binary (+ 2^15), so t + 2^15 is formed, not t.
 .macro INC_STEP i, gyro
   ldd   r16, Z+K_U+2*\i
   ldd   r17, Z+K_U+2*\i+1
   rcall mulhi_round_sub                             ; r22-r25 = u bdt
   ldd   r2, Y+S_PRESID+2*\i
   ldd   r3, Y+S_PRESID+2*\i+1
-  clr   r4
-  sbrc  r3, 7
-  com   r4
-  mov   r5, r4
   sub   r2, r22
   sbc   r3, r23
+  mov   r4, ZERO
   sbc   r4, r24
-  sbc   r5, r25                                     ; t = resid - u bdt   (43)
+  mov   r5, ZERO
+  sbc   r5, r25                                     ; t + 2^15 = resid_ob - u bdt   (43)
 .if \gyro
-  ; (49): rate = gyro - bias, to whole counts with the residue carried
+  ; (49): rate = gyro - bias, to whole counts with the residue carried: the borrow of
+  ; resid_ob - (uint16) bias is -carry, and its 16 bits the new resid_ob
   ldd   r16, Y+S_GRESID+2*(\i-1)
   ldd   r17, Y+S_GRESID+2*(\i-1)+1
-  clr   r18
-  sbrc  r17, 7
-  com   r18                                         ; 24-bit resid
   ldd   r0, Y+S_BIAS+4*(\i-1)
   sub   r16, r0
   ldd   r0, Y+S_BIAS+4*(\i-1)+1
   sbc   r17, r0
-  sbc   r18, ZERO                                   ; acc = resid - (uint16) bias
-  std   Y+S_GRESID+2*(\i-1), r16                    ; new resid = acc mod 2^16
+  std   Y+S_GRESID+2*(\i-1), r16
   std   Y+S_GRESID+2*(\i-1)+1, r17
-  subi  r17, 0x80                                   ; (acc + 0x8000) >> 16: carry 0 or -1
-  sbci  r18, 0xFF
   ld    r16, X+
   ld    r17, X+                                     ; gyro
-  clr   r19
+  clr   r19                                         ; (clr, sbrc and ldi keep C)
   sbrc  r17, 7
-  com   r19
-  add   r16, r18
-  adc   r17, r18
-  adc   r19, r18                                    ; + carry (0 or 0xFF.. = -1)
+  ldi   r19, 0xFF
   ldd   r0, Y+S_BIAS+4*(\i-1)+2
-  sub   r16, r0
+  sbc   r16, r0                                     ; + carry, - hi16(bias)
   ldd   r0, Y+S_BIAS+4*(\i-1)+3
   sbc   r17, r0
   sbc   r19, ZERO
   sbrc  r0, 7
-  inc   r19                                         ; - hi16(bias), sign-extended
+  inc   r19                                         ; (hi16(bias) sign-extended)
   mov   r0, r17                                     ; rate = sat16(r16, r17, r19):
   lsl   r0                                          ; the call only when r19 is not
   sbc   r0, r0                                      ; the sign extension of r17
@@ -1519,52 +1510,46 @@ sat16_sub:
   ret
 .size sat16_sub, .-sat16_sub
 
-; From t (r2-r5): p = (t + 0x8000) >> 16 clamped to +-p_max (r14 |= 1 then) into
-; r24:r25; the residue t - p 2^16 into r2:r3 (0 when it does not fit int16). Unclamped,
-; the residue is t's low word as it is: p 2^16 <= t + 2^15 < (p + 1) 2^16, so it is in
-; [-2^15, 2^15) and always fits.
+; From t + 2^15 (r2-r5): p = its high word (round(t / 2^16)) clamped to +-p_max (r14 |= 1
+; then) into r24:r25; the new residue's offset binary into r2:r3. Unclamped, that is the
+; low word as it is; clamped, t + 2^15 - p 2^16 when its high word is 0 (the residue fits
+; int16), else 0x8000 (a residue of 0).
 .type pstep_sub, @function
 pstep_sub:
   movw  r24, r4
-  sbrs  r3, 7
+  sbrc  r25, 7
   rjmp  1f
-  adiw  r24, 1                  ; + 0x8000 carries into the high word
-  brvc  1f
-  movw  r24, r6                 ; 2^15: above any p_max
-  rjmp  3f
-1:
   cp    r24, r6
   cpc   r25, r7
-  brlt  2f
-  movw  r24, r6                 ; p >= p_max
-  rjmp  3f
+  brge  2f                      ; p >= p_max
+  ret
+1:
+  movw  r20, r24
+  add   r20, r6
+  adc   r21, r7                 ; p + p_max: -p_max < p < 0 keeps it in int16
+  brmi  3f
+  or    r20, r21
+  breq  3f                      ; p <= -p_max
+  ret
 2:
-  clr   r20
-  clr   r21
-  sub   r20, r6
-  sbc   r21, r7                 ; -p_max
-  cp    r20, r24
-  cpc   r21, r25
-  brge  7f
-  ret                           ; within +-p_max: the residue is r2:r3
-7:
-  movw  r24, r20                ; p <= -p_max
+  movw  r24, r6                 ; p_max
+  rjmp  4f
 3:
+  clr   r24
+  clr   r25
+  sub   r24, r6
+  sbc   r25, r7                 ; -p_max
+4:
   ldi   r20, 1
   or    r14, r20
   sub   r4, r24
-  sbc   r5, r25                 ; high word of t - p 2^16
-  mov   r0, r3
-  lsl   r0
-  sbc   r0, r0                  ; the sign extension r3 calls for
-  cp    r4, r0
-  brne  5f
-  cp    r5, r0
-  breq  6f
+  sbc   r5, r25                 ; the high word of t + 2^15 - p 2^16
+  or    r4, r5
+  breq  5f
+  clr   r2                      ; the residue does not fit: 0
+  ldi   r20, 0x80
+  mov   r3, r20
 5:
-  clr   r2
-  clr   r3
-6:
   ret
 .size pstep_sub, .-pstep_sub
 

@@ -6,8 +6,8 @@
 // fx::AhrsFx (ahrs_fx.h), packed as avr-gcc lays it out (no padding on AVR)
 #define S_Q 0            // int32_t q_q30[4]
 #define S_BIAS 16        // int32_t gyro_bias_q16[3]
-#define S_GRESID 28      // int16_t gyro_resid_q16[3]
-#define S_PRESID 34      // int16_t p_resid[4]
+#define S_GRESID 28      // uint16_t gyro_resid_q16_ob[3]
+#define S_PRESID 34      // uint16_t p_resid_q16_ob[4]
 #define S_FLAGS 42       // uint8_t flags
 #define S_GYRO_US 43     // uint32_t gyro_us_q16
 #define S_BETA_US 47     // uint32_t beta_us_q16
