@@ -679,18 +679,17 @@ unit_round:
   adc   r5, ZERO
   lsl   r3
   rol   r4
-  rol   r5                      ; bit 31 of p + 0x4000 in C
-  brcs  2f
-  sbrs  r5, 7
+  rol   r5                      ; bit 31 of p + 0x4000 in C; V = N xor C: beyond int16
+  brvs  1f
   ret
+1:
+  brcs  2f
   ldi   r18, 0xFF               ; >= 2^15: 32767
   mov   r4, r18
   ldi   r18, 0x7F
   mov   r5, r18
   ret
 2:
-  sbrc  r5, 7
-  ret
   clr   r4                      ; < -2^15: -32768
   ldi   r18, 0x80
   mov   r5, r18
@@ -1476,11 +1475,10 @@ clamp30:
   sbc   r19, ZERO
   sbrc  r0, 7
   inc   r19                                         ; (hi16(bias) sign-extended)
-  mov   r0, r17                                     ; rate = sat16(r16, r17, r19):
-  lsl   r0                                          ; the call only when r19 is not
-  sbc   r0, r0                                      ; the sign extension of r17
-  cp    r0, r19
-  breq  72f
+  sbrc  r17, 7                                      ; rate = sat16(r16, r17, r19): the
+  inc   r19                                         ; call only when r19 is not the
+  tst   r19                                         ; sign extension of r17 (r19 + bit 15
+  breq  72f                                         ; is 0 then; its sign is kept)
   rcall sat16_sub
 72:
   movw  r18, r8
@@ -1623,24 +1621,23 @@ increment_body:
 .endm
 
 
-; d0:d1 = ((a >> (r - 1)) + 1) >> 1 saturated at 32767, a (a0-a3) already shifted by r - 1:
-; normalize_n's rounded word. Clobbers r31.
-.macro ROUND_SAT a0, a1, a2, a3, d0, d1
+; d0:d1 = ((a >> (r - 1)) + 1) >> 1 saturated at 32767, a (a0-a2, a 17-bit value in
+; (-2^16, 2^16): r is the shift that brings the largest magnitude into [2^14, 2^15))
+; already shifted by r - 1: normalize_n's rounded word, of which only +2^15 saturates.
+; Clobbers r31.
+.macro ROUND_SAT a0, a1, a2, d0, d1
   sec
   adc   \a0, ZERO
   adc   \a1, ZERO
   adc   \a2, ZERO
-  adc   \a3, ZERO
-  ASR32 \a0, \a1, \a2, \a3
-  sbrc  \a3, 7
+  asr   \a2
+  ror   \a1
+  ror   \a0
+  sbrc  \a2, 7
   rjmp  1f                      ; negative: the low word as it is (>= -32768)
-  mov   r31, \a3
-  or    r31, \a2
-  brne  2f
   sbrs  \a1, 7
   rjmp  1f
-2:
-  ldi   r31, 0xFF               ; > 32767
+  ldi   r31, 0xFF               ; 32768: 32767
   mov   \a0, r31
   ldi   r31, 0x7F
   mov   \a1, r31
@@ -1785,10 +1782,10 @@ direction_regs:
 74:
   SHR_FOUR_BITS r30, r16, r17, r18, r19, r20, r21, r22, r23, r24, r25, r26, r27, r2, r3, r4, r5
 75:
-  ROUND_SAT r16, r17, r18, r19, r6, r7
-  ROUND_SAT r20, r21, r22, r23, r8, r9
-  ROUND_SAT r24, r25, r26, r27, r10, r11
-  ROUND_SAT r2, r3, r4, r5, r12, r13
+  ROUND_SAT r16, r17, r18, r6, r7
+  ROUND_SAT r20, r21, r22, r8, r9
+  ROUND_SAT r24, r25, r26, r10, r11
+  ROUND_SAT r2, r3, r4, r12, r13
   rjmp  17f
 15:
   movw  r6, r16                 ; r = 0: the low words, shifted left by l
