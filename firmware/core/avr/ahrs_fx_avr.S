@@ -219,47 +219,54 @@ correct_q:
 integrate_body:
   movw  r28, r24                ; Y = s
   movw  r30, r22                ; Z = k
-  movw  r26, r20                ; X = the dt constants
+  push  r20                     ; the dt constants, for after the products
+  push  r21
   clr   ZERO
-  ; acc0 r2-r5 (w'), acc1 r6-r9 (x'), acc2 r10-r13 (y'), acc3 r22-r25 (z')
+  ; acc0 r2-r5 (w'), acc1 r6-r9 (x'), acc2 r10-r13 (y'), acc3 r24-r27 (z');
+  ; p2 and p3 stay in r20:r21 and r22:r23, p0 and p1 are loaded for each product
+  ldd   r20, Z+K_P+4
+  ldd   r21, Z+K_P+5
+  ldd   r22, Z+K_P+6
+  ldd   r23, Z+K_P+7
   ; w
   ldd   r16, Z+K_Q+0
   ldd   r17, Z+K_Q+1
   PTERM MULSS, r2, r3, r4, r5, 0         ; w' = w p0
   PTERM MULSS, r6, r7, r8, r9, 2         ; x' = w p1
-  PTERM MULSS, r10, r11, r12, r13, 4     ; y' = w p2
-  PTERM MULSS, r22, r23, r24, r25, 6     ; z' = w p3
+  MULSS r10, r11, r12, r13, r16, r17, r20, r21    ; y' = w p2
+  MULSS r24, r25, r26, r27, r16, r17, r22, r23    ; z' = w p3
   ; x
   ldd   r16, Z+K_Q+2
   ldd   r17, Z+K_Q+3
   PTERM MACC, r6, r7, r8, r9, 0          ; x' += x p0
   PTERM MSCC, r2, r3, r4, r5, 2          ; w' -= x p1
-  PTERM MACC, r22, r23, r24, r25, 4      ; z' += x p2
-  PTERM MSCC, r10, r11, r12, r13, 6      ; y' -= x p3
+  MACC  r24, r25, r26, r27, r16, r17, r20, r21    ; z' += x p2
+  MSCC  r10, r11, r12, r13, r16, r17, r22, r23    ; y' -= x p3
   ; y
   ldd   r16, Z+K_Q+4
   ldd   r17, Z+K_Q+5
   PTERM MACC, r10, r11, r12, r13, 0      ; y' += y p0
-  PTERM MSCC, r22, r23, r24, r25, 2      ; z' -= y p1
-  PTERM MSCC, r2, r3, r4, r5, 4          ; w' -= y p2
-  PTERM MACC, r6, r7, r8, r9, 6          ; x' += y p3
+  PTERM MSCC, r24, r25, r26, r27, 2      ; z' -= y p1
+  MSCC  r2, r3, r4, r5, r16, r17, r20, r21        ; w' -= y p2
+  MACC  r6, r7, r8, r9, r16, r17, r22, r23        ; x' += y p3
   ; z
   ldd   r16, Z+K_Q+6
   ldd   r17, Z+K_Q+7
-  PTERM MACC, r22, r23, r24, r25, 0      ; z' += z p0
+  PTERM MACC, r24, r25, r26, r27, 0      ; z' += z p0
   PTERM MACC, r10, r11, r12, r13, 2      ; y' += z p1
-  PTERM MSCC, r6, r7, r8, r9, 4          ; x' -= z p2
-  PTERM MSCC, r2, r3, r4, r5, 6          ; w' -= z p3
+  MSCC  r6, r7, r8, r9, r16, r17, r20, r21        ; x' -= z p2
+  MSCC  r2, r3, r4, r5, r16, r17, r22, r23        ; w' -= z p3
   ; to Q30 and into the state: each (acc + out_round) >> out_shift, or acc * 2 when
   ; out_shift < 0 (all four shifted together)
-  movw  r30, r26                ; Z = the dt constants
+  pop   r31                     ; Z = the dt constants
+  pop   r30
   ldd   r20, Z+D_OUT_SHIFT
   tst   r20
   brpl  1f
   SHL32 r2, r3, r4, r5
   SHL32 r6, r7, r8, r9
   SHL32 r10, r11, r12, r13
-  SHL32 r22, r23, r24, r25
+  SHL32 r24, r25, r26, r27
   rjmp  4f
 1:
   ldd   r16, Z+D_OUT_ROUND+0
@@ -269,7 +276,7 @@ integrate_body:
   ADD_ROUND r2, r3, r4, r5
   ADD_ROUND r6, r7, r8, r9
   ADD_ROUND r10, r11, r12, r13
-  ADD_ROUND r22, r23, r24, r25
+  ADD_ROUND r24, r25, r26, r27
   cpi   r20, 6
   brlo  5f
   cpi   r20, 8
@@ -277,15 +284,15 @@ integrate_body:
   ; out_shift 6 or 7 (500 Hz, 1 kHz at the default ranges): << (8 - n) into a sign byte,
   ; then the low byte dropped, 25 cycles a bit fewer than SHR_FOUR's loop
   subi  r20, 8                  ; -2 or -1
-  SHL_DROP_FOUR r20, r2, r3, r4, r5, r6, r7, r8, r9, r10, r11, r12, r13, r22, r23, r24, r25, r16, r17, r18, r19
+  SHL_DROP_FOUR r20, r2, r3, r4, r5, r6, r7, r8, r9, r10, r11, r12, r13, r24, r25, r26, r27, r16, r17, r18, r19
   rjmp  4f
 5:
-  SHR_FOUR r20, r2, r3, r4, r5, r6, r7, r8, r9, r10, r11, r12, r13, r22, r23, r24, r25
+  SHR_FOUR r20, r2, r3, r4, r5, r6, r7, r8, r9, r10, r11, r12, r13, r24, r25, r26, r27
 4:
   ADD_Q r2, r3, r4, r5, 0
   ADD_Q r6, r7, r8, r9, 4
   ADD_Q r10, r11, r12, r13, 8
-  ADD_Q r22, r23, r24, r25, 12
+  ADD_Q r24, r25, r26, r27, 12
   ; (on into renorm_body)
 .size integrate_body, .-integrate_body
 
