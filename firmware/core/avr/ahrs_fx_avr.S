@@ -465,17 +465,19 @@ q15_of_2x:
 .size q15_of_2x, .-q15_of_2x
 .type q15_of, @function
 q15_of:
-  Q15_HEAD 2f
-  brvs  1f                      ; beyond int16: saturated on the sign, C
+  Q15_HEAD q15_max
+  brvs  q15_sat
   movw  r24, r26
   ret
-1:
-  brcs  3f
-2:
+; q15_of's saturations into r24:r25, for the callers that have its first steps in line:
+; q15_sat after Q15_HEAD's V (on the sign, C), q15_max after its branch
+q15_sat:
+  brcs  1f
+q15_max:
   ldi   r24, 0xFF               ; >= 2^30: 32767
   ldi   r25, 0x7F
   ret
-3:
+1:
   ldi   r24, 0x00               ; < -2^30: -32768
   ldi   r25, 0x80
   ret
@@ -1204,11 +1206,20 @@ e_row:
   ldd   r23, Y+K_R+13
   MULSS r24, r25, r26, r27, r16, r17, r20, r21
   MACC  r24, r25, r26, r27, r18, r19, r22, r23
-  rcall q15_of
+  Q15_HEAD 2f                   ; q15_of in line
+  brvs  1f
+  movw  r24, r26
+3:
   std   Y+K_E, r24
   std   Y+K_E+1, r25
   adiw  r28, 2
   ret
+1:
+  rcall q15_sat
+  rjmp  3b
+2:
+  rcall q15_max
+  rjmp  3b
 .size e_row, .-e_row
 
 ; v (k->v) = c x m / 2, or += it (op HALF_ST or HALF_ADD), or in r2-r13 alone (HALF_REG,
