@@ -445,9 +445,15 @@ fx_avr_renorm:
 
 
 ; q30_to_q15's first steps on v in r24-r27: v + 0x4000 (as v - 0xFFFFC000), to `sat` on
-; signed overflow (+1 saturates), else bits 30..15 into r27:r26 and bit 31 into C. The
-; result fits int16 when bits 31 and 30 agree: V clear, since ROL sets V = N xor C.
+; signed overflow, else bits 30..15 into r27:r26 and bit 31 into C, to `sat` when they
+; do not fit int16: when bits 31 and 30 differ, since ROL sets V = N xor C. Either way
+; S (N xor V) is then the sign of the result, the saturation's (q15_sat).
 .macro Q15_HEAD sat
+  Q15_STEPS \sat
+  brvs  \sat
+.endm
+; (the steps before the last test: V set when they do not fit)
+.macro Q15_STEPS sat
   subi  r25, 0xC0
   sbci  r26, 0xFF
   sbci  r27, 0xFF
@@ -457,23 +463,17 @@ fx_avr_renorm:
   rol   r27
 .endm
 
-; r24:r25 = q30_to_q15(r24-r27) (fx_math.cpp): round(v / 2^15), saturated. 2x doubles
-; v first (twice(): the caller's v fits). Clobbers r26, r27.
-.type q15_of_2x, @function
-q15_of_2x:
-  SHL32 r24, r25, r26, r27
-.size q15_of_2x, .-q15_of_2x
+; r24:r25 = q30_to_q15(r24-r27) (fx_math.cpp): round(v / 2^15), saturated. Clobbers
+; r26, r27.
 .type q15_of, @function
 q15_of:
-  Q15_HEAD q15_max
-  brvs  q15_sat
+  Q15_HEAD q15_sat
   movw  r24, r26
   ret
-; q15_of's saturations into r24:r25, for the callers that have its first steps in line:
-; q15_sat after Q15_HEAD's V (on the sign, C), q15_max after its branch
+; q15_of's saturation into r24:r25, after Q15_HEAD's branch to it (by S, the sign), for
+; the callers that have its first steps in line
 q15_sat:
-  brcs  1f
-q15_max:
+  brlt  1f
   ldi   r24, 0xFF               ; >= 2^30: 32767
   ldi   r25, 0x7F
   ret
@@ -499,9 +499,20 @@ q15_max:
   sbc   r26, r8
   sbc   r27, r9
 .endm
-.macro STORE_R i
-  std   Z+K_R+2*\i, r24
-  std   Z+K_R+2*\i+1, r25
+; entry i of R = q15_of(r24-r27), of twice that with x2 (the caller's value fits), with
+; q15_of in line but for its saturations. Clobbers r24-r27.
+.macro STORE_R i, x2
+.if \x2
+  SHL32 r24, r25, r26, r27
+.endif
+  Q15_STEPS 92f
+  brvc  93f
+92:
+  rcall q15_sat
+  movw  r26, r24
+93:
+  std   Z+K_R+2*\i, r26
+  std   Z+K_R+2*\i+1, r27
 .endm
 ; r24-r27 = 2^30 - 2 (r24-r27), then entry i
 .macro DIAG i
@@ -514,8 +525,7 @@ q15_max:
   sbci  r25, 0xFF
   sbci  r26, 0xFF
   sbci  r27, 0xFF - 0x40        ; + 1 + 2^30
-  rcall q15_of
-  STORE_R \i
+  STORE_R \i, 0
 .endm
 .size q15_of, .-q15_of
 
@@ -544,45 +554,39 @@ rotation_body:
   ldd   r21, Z+K_Q+5
   ldd   r22, Z+K_Q+6            ; z
   ldd   r23, Z+K_Q+7
-  tst   r14
-  brne  1f
+  sbrc  r14, 1                 ; (first_row 2: from row 2 on)
+  rjmp  1f
   MULSS r2, r3, r4, r5, r18, r19, r20, r21          ; xy
   MULSS r6, r7, r8, r9, r16, r17, r22, r23          ; wz
   DIFF_AB
-  rcall q15_of_2x
-  STORE_R 1                                         ; 2 (xy - wz)
+  STORE_R 1, 1                                         ; 2 (xy - wz)
   SUM_AB
-  rcall q15_of_2x
-  STORE_R 3                                         ; 2 (xy + wz)
+  STORE_R 3, 1                                         ; 2 (xy + wz)
 1:
   MULSS r2, r3, r4, r5, r18, r19, r22, r23          ; xz
   MULSS r6, r7, r8, r9, r16, r17, r20, r21          ; wy
   DIFF_AB
-  rcall q15_of_2x
-  STORE_R 6                                         ; 2 (xz - wy)
-  tst   r14
-  brne  2f
+  STORE_R 6, 1                                         ; 2 (xz - wy)
+  sbrc  r14, 1                 ; (first_row 2: from row 2 on)
+  rjmp  2f
   SUM_AB
-  rcall q15_of_2x
-  STORE_R 2                                         ; 2 (xz + wy)
+  STORE_R 2, 1                                         ; 2 (xz + wy)
 2:
   MULSS r2, r3, r4, r5, r20, r21, r22, r23          ; yz
   MULSS r6, r7, r8, r9, r16, r17, r18, r19          ; wx
   SUM_AB
-  rcall q15_of_2x
-  STORE_R 7                                         ; 2 (yz + wx)
-  tst   r14
-  brne  3f
+  STORE_R 7, 1                                         ; 2 (yz + wx)
+  sbrc  r14, 1                 ; (first_row 2: from row 2 on)
+  rjmp  3f
   DIFF_AB
-  rcall q15_of_2x
-  STORE_R 5                                         ; 2 (yz - wx)
+  STORE_R 5, 1                                         ; 2 (yz - wx)
 3:
   SQSS  r2, r3, r4, r5, r18, r19          ; xx
   SQSS  r6, r7, r8, r9, r20, r21          ; yy
   SUM_AB
   DIAG  8                                           ; 1 - 2 (xx + yy)
-  tst   r14
-  brne  4f
+  sbrc  r14, 1                 ; (first_row 2: from row 2 on)
+  rjmp  4f
   SQSS  r10, r11, r12, r13, r22, r23      ; zz
   movw  r24, r6
   movw  r26, r8
@@ -1206,8 +1210,7 @@ e_row:
   ldd   r23, Y+K_R+13
   MULSS r24, r25, r26, r27, r16, r17, r20, r21
   MACC  r24, r25, r26, r27, r18, r19, r22, r23
-  Q15_HEAD 2f                   ; q15_of in line
-  brvs  1f
+  Q15_HEAD 1f                   ; q15_of in line
   movw  r24, r26
 3:
   std   Y+K_E, r24
@@ -1216,9 +1219,6 @@ e_row:
   ret
 1:
   rcall q15_sat
-  rjmp  3b
-2:
-  rcall q15_max
   rjmp  3b
 .size e_row, .-e_row
 
@@ -2070,8 +2070,7 @@ fx_avr_fuse:
   ld    r25, Y+
   ld    r26, Y+
   ld    r27, Y+
-  Q15_HEAD 12f                  ; q15_of in line
-  brvs  11f                     ; beyond int16
+  Q15_HEAD 11f                  ; q15_of in line
 10:
   st    Z+, r26
   st    Z+, r27
@@ -2079,13 +2078,8 @@ fx_avr_fuse:
   brne  9b
   rjmp  13f
 11:
-  brcc  12f
-  ldi   r26, 0x00               ; < -2^30
-  ldi   r27, 0x80
-  rjmp  10b
-12:
-  ldi   r26, 0xFF               ; >= 2^30: +1 saturates
-  ldi   r27, 0x7F
+  call  q15_sat                 ; (+1 saturates)
+  movw  r26, r24
   rjmp  10b
 13:
   ARG   r18, ARG_MODE
