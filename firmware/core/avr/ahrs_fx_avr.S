@@ -1455,21 +1455,54 @@ clamp30:
   ldi   r25, 0xC0               ; below -2^30
   ret
 
+; r2-r5 = r24:r25 (zero-extended) - mulhi_round_s16_u32(r16:r17, r10-r13): (43)'s
+; t + 2^15 = resid_ob - round(u bdt / 2^16). With bdt's outer bytes 0 (its usual form,
+; dt_changed), P = u b[1..2] and round(P / 2^8) = (P >> 8) + bit 7 of P, that bit taken
+; as the borrow of the first subtraction. Clobbers r18-r25 (and r2-r5, r20-r21 of
+; mulhi_round_sub otherwise).
+.type inc_t_sub, @function
+inc_t_sub:
+  movw  r2, r24
+  cp    r10, ZERO
+  cpc   r13, ZERO
+  brne  1f
+  mov   r18, r11
+  mov   r19, r12
+  MULSU16 r20, r21, r22, r23, r16, r17, r18, r19    ; P = u b[1..2]
+  lsl   r20
+  sbc   r2, r21
+  sbc   r3, r22
+  mov   r4, ZERO
+  sbc   r4, r23
+  mov   r5, ZERO
+  sbc   r5, ZERO
+  sbrc  r23, 7
+  inc   r5                                          ; (P >> 8 sign-extended)
+  ret
+1:
+  push  r24
+  push  r25
+  rcall mulhi_round_sub                             ; r22-r25 = u bdt
+  pop   r3
+  pop   r2
+  sub   r2, r22
+  sbc   r3, r23
+  mov   r4, ZERO
+  sbc   r4, r24
+  mov   r5, ZERO
+  sbc   r5, r25
+  ret
+.size inc_t_sub, .-inc_t_sub
+
 ; One component of the body increment p (increment, ahrs_fx.cpp). Y = s, Z = k, X = gyro
 ; (advanced when GYRO), bdt r10-r13, kdt r8:r9, p_max r6:r7, r14 |= 1 when clamped. The
 ; residues are in offset binary (+ 2^15), so t + 2^15 is formed, not t.
 .macro INC_STEP i, gyro
   ldd   r16, Z+K_U+2*\i
   ldd   r17, Z+K_U+2*\i+1
-  rcall mulhi_round_sub                             ; r22-r25 = u bdt
-  ldd   r2, Y+S_PRESID+2*\i
-  ldd   r3, Y+S_PRESID+2*\i+1
-  sub   r2, r22
-  sbc   r3, r23
-  mov   r4, ZERO
-  sbc   r4, r24
-  mov   r5, ZERO
-  sbc   r5, r25                                     ; t + 2^15 = resid_ob - u bdt   (43)
+  ldd   r24, Y+S_PRESID+2*\i
+  ldd   r25, Y+S_PRESID+2*\i+1
+  rcall inc_t_sub                                   ; t + 2^15 = resid_ob - u bdt   (43)
 .if \gyro
   ; (49): rate = gyro - bias, to whole counts with the residue carried: the borrow of
   ; resid_ob - (uint16) bias is -carry, and its 16 bits the new resid_ob
