@@ -1413,47 +1413,66 @@ mulhi_round_sub:
   adc   r25, r5
   ret
 
-; One bias component (47), (48): gyro_bias[i] += mulhi_round(u[i + 1], zdt), clamped to
-; +-2^30. Y = s, Z = k, zdt in r10-r13.
-.macro BIAS_STEP i
-  ldd   r16, Z+K_U+2+2*\i
-  ldd   r17, Z+K_U+3+2*\i
-  rcall mulhi_round_sub
-  ldd   r0, Y+S_BIAS+4*\i
-  add   r22, r0
-  ldd   r0, Y+S_BIAS+4*\i+1
-  adc   r23, r0
-  ldd   r0, Y+S_BIAS+4*\i+2
-  adc   r24, r0
-  ldd   r0, Y+S_BIAS+4*\i+3
-  adc   r25, r0
-  cpi   r25, 0x40                                   ; within +-2^30 (always but in
-  brlo  71f                                         ; absurd states): no call
-  cpi   r25, 0xC0
-  brsh  71f
-  rcall clamp30
-71:
-  std   Y+S_BIAS+4*\i, r22
-  std   Y+S_BIAS+4*\i+1, r23
-  std   Y+S_BIAS+4*\i+2, r24
-  std   Y+S_BIAS+4*\i+3, r25
-.endm
 .size mulhi_round_sub, .-mulhi_round_sub
 
-; r22-r25 clamped to +-2^30, called when its top byte is in [0x40, 0xC0) (at or above
-; 2^30, or below -2^30; the caller tests it)
-.type clamp30, @function
-clamp30:
-  ldi   r22, 0
-  ldi   r23, 0
-  ldi   r24, 0
-  sbrc  r25, 7
-  rjmp  1f
-  ldi   r25, 0x40               ; above 2^30
-  ret
+; One bias component (47), (48): the int32 at X (advanced by 4) += mulhi_round(u, zdt),
+; clamped to +-2^30; u in r16:r17, zdt in r10-r13. With zdt below 2^16 (its usual size),
+; round(P / 2^16) of P = u zdt is (P >> 16) + bit 15 of P, that bit taken as the carry of
+; the first addition. Clobbers r2-r5, r18-r25.
+.type bias_sub, @function
+bias_sub:
+  cp    r12, ZERO
+  cpc   r13, ZERO
+  brne  1f
+  movw  r18, r10
+  MULSU16 r2, r3, r4, r5, r16, r17, r18, r19        ; P = u zdt
+  clr   r20
+  sbrc  r5, 7
+  com   r20                                         ; (P >> 16 sign-extended)
+  lsl   r3
+  ld    r21, X
+  adc   r21, r4
+  st    X+, r21
+  ld    r21, X
+  adc   r21, r5
+  st    X+, r21
+  ld    r21, X
+  adc   r21, r20
+  st    X+, r21
+  ld    r21, X
+  adc   r21, r20
+  st    X+, r21
+  rjmp  2f
 1:
-  ldi   r25, 0xC0               ; below -2^30
+  rcall mulhi_round_sub                             ; r22-r25 = u zdt
+  ld    r21, X
+  add   r21, r22
+  st    X+, r21
+  ld    r21, X
+  adc   r21, r23
+  st    X+, r21
+  ld    r21, X
+  adc   r21, r24
+  st    X+, r21
+  ld    r21, X
+  adc   r21, r25
+  st    X+, r21
+2:
+  cpi   r21, 0x40               ; within +-2^30 (always but in absurd states)
+  brlo  3f
+  cpi   r21, 0xC0
+  brsh  3f
+  ldi   r20, 0x40               ; at or above 2^30: 2^30
+  sbrc  r21, 7
+  ldi   r20, 0xC0               ; below -2^30: -2^30
+  st    -X, r20
+  st    -X, ZERO
+  st    -X, ZERO
+  st    -X, ZERO
+  adiw  r26, 4
+3:
   ret
+.size bias_sub, .-bias_sub
 
 ; r2-r5 = r24:r25 (zero-extended) - mulhi_round_s16_u32(r16:r17, r10-r13): (43)'s
 ; t + 2^15 = resid_ob - round(u bdt / 2^16). With bdt's outer bytes 0 (its usual form,
@@ -1545,7 +1564,6 @@ inc_t_sub:
   std   Y+S_PRESID+2*\i, r2
   std   Y+S_PRESID+2*\i+1, r3
 .endm
-.size clamp30, .-clamp30
 
 ; r16:r17 = sat16 of the 24-bit r16:r17:r19 when it does not fit (the caller tests that)
 .type sat16_sub, @function
@@ -1623,9 +1641,17 @@ increment_body:
   ld    r11, X+
   ld    r12, X+
   ld    r13, X
-  BIAS_STEP 0
-  BIAS_STEP 1
-  BIAS_STEP 2
+  movw  r26, r28
+  adiw  r26, S_BIAS             ; X = s->gyro_bias_q16
+  ldd   r16, Z+K_U+2
+  ldd   r17, Z+K_U+3
+  rcall bias_sub                ; gyro_bias[i] += mulhi_round(u[i + 1], zdt)
+  ldd   r16, Z+K_U+4
+  ldd   r17, Z+K_U+5
+  rcall bias_sub
+  ldd   r16, Z+K_U+6
+  ldd   r17, Z+K_U+7
+  rcall bias_sub
 1:
   movw  r26, r8
   adiw  r26, D_P_MAX
