@@ -116,16 +116,12 @@ split_acc:
 .type correct_q, @function
 correct_q:
   MULSS r2, r3, r4, r5, r16, r17, r18, r19
-  ldi   r26, 0x80
-  add   r2, r26
-  adc   r3, ZERO
-  adc   r4, ZERO
-  adc   r5, ZERO
   clr   r26
   sbrc  r5, 7
-  com   r26             ; the sign byte of (acc + 0x80) >> 8
+  com   r26             ; the sign byte of P >> 8
+  lsl   r2              ; (P + 0x80) >> 8 = (P >> 8) + bit 7 of P, that bit the carry in
   ld    r27, Y
-  add   r27, r3
+  adc   r27, r3
   st    Y, r27
   ldd   r27, Y+1
   adc   r27, r4
