@@ -721,14 +721,13 @@ unit_round:
   add   r3, r0
   adc   r4, r1
   adc   r5, ZERO                ; p = g y
-  brts  73f
-  ldi   r18, 0x80               ; k = 0: hi16(p + 0x8000), here
-  add   r3, r18
-  adc   r4, ZERO
-  adc   r5, ZERO
+  brtc  73f
+  rcall unit_round              ; k = 1
   rjmp  74f
 73:
-  rcall unit_round              ; k = 1
+  lsl   r3                      ; k = 0: hi16(p + 0x8000) = hi16(p) + bit 15 of p
+  adc   r4, ZERO
+  adc   r5, ZERO
 74:
   st    Y+, r4
   st    Y+, r5
