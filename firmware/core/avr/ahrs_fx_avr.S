@@ -1530,21 +1530,12 @@ inc_t_sub:
   std   Y+S_GRESID+2*(\i-1)+1, r17
   ld    r16, X+
   ld    r17, X+                                     ; gyro
-  clr   r19                                         ; (clr, sbrc and ldi keep C)
-  sbrc  r17, 7
-  ldi   r19, 0xFF
   ldd   r0, Y+S_BIAS+4*(\i-1)+2
   sbc   r16, r0                                     ; + carry, - hi16(bias)
   ldd   r0, Y+S_BIAS+4*(\i-1)+3
   sbc   r17, r0
-  sbc   r19, ZERO
-  sbrc  r0, 7
-  inc   r19                                         ; (hi16(bias) sign-extended)
-  sbrc  r17, 7                                      ; rate = sat16(r16, r17, r19): the
-  inc   r19                                         ; call only when r19 is not the
-  tst   r19                                         ; sign extension of r17 (r19 + bit 15
-  breq  72f                                         ; is 0 then; its sign is kept)
-  rcall sat16_sub
+  brvc  72f                                         ; rate = sat16 of that: V when the
+  rcall sat16_sub                                   ; exact difference is beyond int16
 72:
   movw  r18, r8
   MULSU16 r20, r21, r22, r23, r16, r17, r18, r19    ; rate kdt   (12)
@@ -1560,15 +1551,16 @@ inc_t_sub:
   std   Y+S_PRESID+2*\i+1, r3
 .endm
 
-; r16:r17 = sat16 of the 24-bit r16:r17:r19 when it does not fit (the caller tests that)
+; r16:r17 = the int16 saturation of a 16-bit difference that overflowed (V), by its sign
+; (S, which the LDIs keep)
 .type sat16_sub, @function
 sat16_sub:
   ldi   r16, 0xFF
   ldi   r17, 0x7F
-  sbrs  r19, 7
-  ret
+  brge  1f
   ldi   r16, 0x00
   ldi   r17, 0x80
+1:
   ret
 .size sat16_sub, .-sat16_sub
 
