@@ -832,9 +832,8 @@ fx_avr_unit3:
 .macro LOAD_C dl
   ld    r16, Z+
   ld    r17, Z+
-  cpi   r16, 0x00
-  ldi   r18, 0x80
-  cpc   r17, r18
+  cpi   r17, 0x80
+  cpc   r16, ZERO               ; (Z only when r17 = 0x80, no borrow, and r16 = 0)
   brne  1f
   ldi   r16, 0x01               ; -32768 -> -32767
 1:
