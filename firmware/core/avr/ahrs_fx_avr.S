@@ -362,40 +362,40 @@ renorm_body:
   subi  r16, 0xFF
   sbci  r17, 0xFF
 8:
-  ; t = (((e16^2 + 0x80) >> 8) * 3) >> 3 in r18:r19 (0 .. 96)
-  movw  r6, r2                  ; (r6-r9 free: keep e31's low bytes aside)
-  movw  r8, r4
-  clr   r2
-  clr   r3
-  movw  r4, r2
-  SQACC r2, r3, r4, r5, r16, r17
-  ldi   r26, 0x80
-  add   r2, r26
-  adc   r3, ZERO
-  adc   r4, ZERO                ; u = r4:r3 (<= 256)
-  mov   r18, r3
-  mov   r19, r4
+  ; t = (((e16^2 + 0x80) >> 8) * 3) >> 3 in r18:r19 (0 .. 96). |e| <= 2^20 keeps
+  ; |e16| <= 256: u = (e16^2 + 0x80) >> 8 from its low byte squared, or 256 for +-256
+  mov   r26, r16
+  sbrc  r17, 7
+  neg   r26                     ; |e16| mod 256
+  mul   r26, r26
+  mov   r18, r1
+  clr   r19
+  lsl   r0
+  adc   r18, ZERO               ; + bit 7, the rounding (255^2 + 0x80 < 2^16)
+  tst   r26
+  brne  7f
+  tst   r17                     ; e16 = 0, or +-256 (r17 = 1 or 0xFF)
+  breq  7f
+  inc   r19                     ; u = 256
+7:
+  movw  r20, r18
   lsl   r18
   rol   r19
-  add   r18, r3
-  adc   r19, r4                 ; 3u
+  add   r18, r20
+  adc   r19, r21                ; 3u
   lsr   r19
   ror   r18
   lsr   r19
   ror   r18
   lsr   r19
   ror   r18
-  ; w = (e31 + 0x80) >> 8, 24 bit, in r7:r8:r9 after the add
-  ldi   r26, 0x80
-  add   r6, r26
-  adc   r7, ZERO
-  adc   r8, ZERO
-  adc   r9, ZERO
-  ; c = sat16(t - w): 24-bit difference r18:r19:r20
+  ; c = sat16(t - w), w = (e31 + 0x80) >> 8 = (e31 >> 8) + bit 7 of e31, that bit the
+  ; first borrow: a 24-bit difference r18:r19:r20
   clr   r20
-  sub   r18, r7
-  sbc   r19, r8
-  sbc   r20, r9
+  lsl   r2
+  sbc   r18, r3
+  sbc   r19, r4
+  sbc   r20, r5
   ; fits int16 when r20 is the sign extension of r19
   mov   r26, r19
   lsl   r26
