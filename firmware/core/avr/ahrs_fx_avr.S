@@ -1468,14 +1468,12 @@ bias_sub:
   ret
 .size bias_sub, .-bias_sub
 
-; r2-r5 = r24:r25 (zero-extended) - mulhi_round_s16_u32(r16:r17, r10-r13): (43)'s
+; r2-r5 = r2:r3 (zero-extended) - mulhi_round_s16_u32(r16:r17, r10-r13): (43)'s
 ; t + 2^15 = resid_ob - round(u bdt / 2^16). With bdt's outer bytes 0 (its usual form,
 ; dt_changed), P = u b[1..2] and round(P / 2^8) = (P >> 8) + bit 7 of P, that bit taken
-; as the borrow of the first subtraction. Clobbers r18-r25 (and r2-r5, r20-r21 of
-; mulhi_round_sub otherwise).
+; as the borrow of the first subtraction. Clobbers r18-r25.
 .type inc_t_sub, @function
 inc_t_sub:
-  movw  r2, r24
   cp    r10, ZERO
   cpc   r13, ZERO
   brne  1f
@@ -1493,8 +1491,8 @@ inc_t_sub:
   inc   r5                                          ; (P >> 8 sign-extended)
   ret
 1:
-  push  r24
-  push  r25
+  push  r2
+  push  r3
   rcall mulhi_round_sub                             ; r22-r25 = u bdt
   pop   r3
   pop   r2
@@ -1513,8 +1511,8 @@ inc_t_sub:
 .macro INC_STEP i, gyro
   ldd   r16, Z+K_U+2*\i
   ldd   r17, Z+K_U+2*\i+1
-  ldd   r24, Y+S_PRESID+2*\i
-  ldd   r25, Y+S_PRESID+2*\i+1
+  ldd   r2, Y+S_PRESID+2*\i
+  ldd   r3, Y+S_PRESID+2*\i+1
   rcall inc_t_sub                                   ; t + 2^15 = resid_ob - u bdt   (43)
 .if \gyro
   ; (49): rate = gyro - bias, to whole counts with the residue carried: the borrow of
