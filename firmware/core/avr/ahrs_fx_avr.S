@@ -93,24 +93,23 @@
 
 
 
-; From the int32 q at Y: h = hi16(q + 0x8000) into r16:r17, l = its low word into r18:r19;
-; n28 (r2-r5) += h h, hl (r6-r9) += h l.
-.type split_acc, @function
-split_acc:
-  ld    r18, Y
-  ldd   r19, Y+1
-  ldd   r16, Y+2
-  ldd   r17, Y+3
-  mov   r26, r19
-  subi  r26, 0x80               ; carry out of bit 15 of q + 0x8000 when bit 15 is set
-  brcs  1f
-  subi  r16, 0xFF               ; + 1
-  sbci  r17, 0xFF
-1:
-  SQACC r2, r3, r4, r5, r16, r17
-  MACC  r6, r7, r8, r9, r16, r17, r18, r19
-  ret
-.size split_acc, .-split_acc
+; From the int32 q in a0-a3: h = hi16(q + 0x8000) into r16:r17, l = its low word into
+; r18:r19; n28 (r20-r23) += h h, hl (r28-r31) += h l (or = with FIRST). Clobbers r14.
+.macro SPLIT a0, a1, a2, a3, first
+  movw  r18, \a0
+  movw  r16, \a2
+  mov   r14, \a1
+  lsl   r14                     ; bit 15 of q: the carry of + 0x8000 into h
+  adc   r16, ZERO
+  adc   r17, ZERO
+.if \first
+  SQSS  r20, r21, r22, r23, r16, r17
+  MULSS r28, r29, r30, r31, r16, r17, r18, r19
+.else
+  SQACC r20, r21, r22, r23, r16, r17
+  MACC  r28, r29, r30, r31, r16, r17, r18, r19
+.endif
+.endm
 
 ; The int32 at Y += (h c + 0x80) >> 8, h in r16:r17, c in r18:r19. Clobbers r2-r5, r26, r27.
 .type correct_q, @function
@@ -192,19 +191,20 @@ correct_q:
   adc   \a3, r19
 .endm
 ; the int32 at Y+off += a0-a3
+; the int32 at Y+off += a0-a3, the sum left in a0-a3 too
 .macro ADD_Q a0, a1, a2, a3, off
   ldd   r0, Y+\off
-  add   r0, \a0
-  std   Y+\off, r0
+  add   \a0, r0
+  std   Y+\off, \a0
   ldd   r0, Y+\off+1
-  adc   r0, \a1
-  std   Y+\off+1, r0
+  adc   \a1, r0
+  std   Y+\off+1, \a1
   ldd   r0, Y+\off+2
-  adc   r0, \a2
-  std   Y+\off+2, r0
+  adc   \a2, r0
+  std   Y+\off+2, \a2
   ldd   r0, Y+\off+3
-  adc   r0, \a3
-  std   Y+\off+3, r0
+  adc   \a3, r0
+  std   Y+\off+3, \a3
 .endm
 
 ; integrate_body (s r24:r25, k r22:r23, the dt constants r20:r21) -> r24
@@ -289,40 +289,43 @@ integrate_body:
   ADD_Q r6, r7, r8, r9, 4
   ADD_Q r10, r11, r12, r13, 8
   ADD_Q r24, r25, r26, r27, 12
-  ; (on into renorm_body)
+  ; (on into renorm_body, q in the accumulators)
 .size integrate_body, .-integrate_body
 
-; renorm_body (Y = q, ZERO = 0) -> r24: normalize_q's first pass (ahrs_fx.cpp) when
-; |q|^2 - 1 is small enough for its series (then 0), else 1 with q as it was.
+; renorm_body (Y = q, also in r2-r5, r6-r9, r10-r13, r24-r27; ZERO = 0) -> r24:
+; normalize_q's first pass (ahrs_fx.cpp) when |q|^2 - 1 is small enough for its series
+; (then 0), else 1 with q as it was.
 .type renorm_body, @function
 renorm_body:
-  ; |q|^2 - 1 = sum h^2 + (sum h l) / 2^15 - 1 (Q28): n28 in r2-r5, hl in r6-r9
-  clr   r2
-  clr   r3
-  movw  r4, r2
-  movw  r6, r2
-  movw  r8, r2
-  rcall split_acc
-  movw  r10, r16                ; h0
-  adiw  r28, 4
-  rcall split_acc
-  movw  r12, r16                ; h1
-  adiw  r28, 4
-  rcall split_acc
-  movw  r22, r16                ; h2
-  adiw  r28, 4
-  rcall split_acc
+  ; |q|^2 - 1 = sum h^2 + (sum h l) / 2^15 - 1 (Q28): n28 in r20-r23, hl in r28-r31 (Y
+  ; saved), the components last to first (the sums are the same); the h kept for the
+  ; correction: h0 r10:r11, h1 r12:r13, h2 r22:r23 (on the stack meanwhile), h3 r24:r25
+  push  r28
+  push  r29
+  SPLIT r24, r25, r26, r27, 1
   movw  r24, r16                ; h3
-  sbiw  r28, 12
-  ; e = n28 + floor(hl / 2^15) - 2^28
-  lsl   r7
-  rol   r8
-  rol   r9
-  sbc   r20, r20                ; sign of hl
-  add   r2, r8
-  adc   r3, r9
-  adc   r4, r20
-  adc   r5, r20
+  SPLIT r10, r11, r12, r13, 0
+  push  r16                     ; h2
+  push  r17
+  SPLIT r6, r7, r8, r9, 0
+  movw  r12, r16                ; h1
+  SPLIT r2, r3, r4, r5, 0
+  movw  r10, r16                ; h0
+  ; e = n28 + floor(hl / 2^15) - 2^28, in r2-r5
+  lsl   r29
+  rol   r30
+  rol   r31
+  sbc   r14, r14                ; sign of hl
+  movw  r2, r20
+  movw  r4, r22
+  add   r2, r30
+  adc   r3, r31
+  adc   r4, r14
+  adc   r5, r14
+  pop   r23
+  pop   r22                     ; h2
+  pop   r29
+  pop   r28                     ; Y = q
   ldi   r26, 0x10
   sub   r5, r26
   ; |e| <= 2^20?
@@ -432,6 +435,22 @@ fx_avr_renorm:
   PUSH_ALL
   movw  r28, r24
   clr   ZERO
+  ld    r2, Y                   ; q into the registers integrate_body leaves it in
+  ldd   r3, Y+1
+  ldd   r4, Y+2
+  ldd   r5, Y+3
+  ldd   r6, Y+4
+  ldd   r7, Y+5
+  ldd   r8, Y+6
+  ldd   r9, Y+7
+  ldd   r10, Y+8
+  ldd   r11, Y+9
+  ldd   r12, Y+10
+  ldd   r13, Y+11
+  ldd   r24, Y+12
+  ldd   r25, Y+13
+  ldd   r26, Y+14
+  ldd   r27, Y+15
   rcall renorm_body
   clr   r1
   POP_ALL
