@@ -1376,31 +1376,11 @@ gradient_body:
 .endm
 
 ; r22-r25 = mulhi_round_s16_u32(r16:r17, r10-r13) (fx_math.cpp):
-;   a bh + ((a bl + 0x8000) >> 16), with one product where b allows: when its outer bytes
-;   are 0 (bdt, rounded so at the defaults), (a b[1..2] + 0x80) >> 8; when bh = 0 (the
-;   bias gain zdt, below 2^16 but for extreme zeta and dt), a bl alone. Clobbers r2-r5,
-;   r18-r21.
+;   a bh + ((a bl + 0x8000) >> 16), the second product only when bh is not 0. For the
+;   gains' usual forms its callers have one product of their own (inc_t_sub, bias_sub).
+;   Clobbers r2-r5, r18-r21.
 .type mulhi_round_sub, @function
 mulhi_round_sub:
-  cp    r10, ZERO
-  cpc   r13, ZERO
-  brne  2f
-  mov   r18, r11
-  mov   r19, r12
-  MULSU16 r2, r3, r4, r5, r16, r17, r18, r19        ; a b[1..2]
-  ldi   r18, 0x80
-  add   r2, r18
-  adc   r3, ZERO
-  adc   r4, ZERO
-  adc   r5, ZERO
-  mov   r22, r3
-  mov   r23, r4
-  mov   r24, r5
-  clr   r25
-  sbrc  r5, 7
-  com   r25
-  ret
-2:
   movw  r18, r10
   MULSU16 r2, r3, r4, r5, r16, r17, r18, r19        ; a bl
   ldi   r18, 0x80
