@@ -214,6 +214,7 @@ FX_AT(Work, v, K_V);
 FX_AT(Work, s, K_S);
 FX_AT(Work, u, K_U);
 FX_AT(Work, p, K_P);
+static_assert(sizeof(Work) == K_SIZE, "Work size (core/avr/ahrs_fx_avr.h)");
 FX_AT(ImuRaw, gyro, RAW_GYRO);
 FX_AT(ImuRaw, accel, RAW_ACCEL);
 FX_AT(ImuRaw, mag, RAW_MAG);
@@ -228,7 +229,7 @@ FX_AT(AhrsFx, zeta_us_q16, S_ZETA_US);
 static_assert(F_INIT == kAhrsInitialising && F_MAG_UNUSED == kAhrsMagUnused &&
                   F_ACCEL_REJ == kAhrsAccelRejected && F_UNALIGNED == kAhrsHeadingUnaligned &&
                   F_GYRO_SAT == kAhrsGyroSaturated && F_ACCEL_SAT == kAhrsAccelSaturated &&
-                  F_DT_CLAMPED == kAhrsDtClamped && !(FUSE_SLOW & 0x7F),
+                  F_DT_CLAMPED == kAhrsDtClamped,
               "the flags of core/avr/ahrs_fx_avr.h");
 #undef FX_AT
 static_assert(sizeof(AhrsFx) == 119, "AhrsFx size (ahrs_fx.h)");
@@ -496,7 +497,15 @@ __attribute__((noinline)) uint8_t initialise(AhrsFx* s, const ImuRaw& raw, uint8
 }  // namespace
 
 #if defined(__AVR__)
+// The C++ that fx_avr_fuse calls: select_dt for a dt that neither slot holds, initialise()
+// for the first usable sample (its flags and mode as the assembly found them), and
+// normalize_q when a step was too large for the series (returned FUSE_SLOW otherwise).
 extern "C" void fx_select_dt(void* s, uint16_t dt) { select_dt(static_cast<AhrsFx*>(s), dt); }
+extern "C" uint8_t fx_fuse_cold(void* s, const void* raw, uint8_t flags, uint8_t mode) {
+  return initialise(static_cast<AhrsFx*>(s), *static_cast<const ImuRaw*>(raw), flags,
+                    (mode & FUSE_ACCEL) != 0, (mode & FUSE_MAG) != 0);
+}
+extern "C" void fx_fuse_slow(void* s) { normalize_q(static_cast<AhrsFx*>(s)->q_q30); }
 #endif
 
 void ahrs_fx_default_settings(AhrsFxSettings* c) {
@@ -557,19 +566,12 @@ uint8_t ahrs_fx_update(AhrsFx* s, const ImuRaw& raw, uint32_t dt_us) {
     dt = static_cast<uint16_t>(dt_us);
   }
 #if defined(__AVR__)
-  // All of what follows in one call of core/avr/ahrs_fx_avr.S, the same integers, but for
-  // initialise(), which it leaves to the C++ with the sample's flags and mode. (It selects
-  // the dt constants before it knows whether initialise() runs, where the C++ below does
-  // not: they are a function of dt alone.)
-  Work k;
-  const uint8_t r = fx_avr_fuse(s, &k, &raw, flags, dt);
-  if (r == FUSE_COLD) {
-    const uint8_t* sample = reinterpret_cast<const uint8_t*>(&k);
-    return initialise(s, raw, sample[0], (sample[1] & FUSE_ACCEL) != 0, (sample[1] & FUSE_MAG) != 0);
-  }
-  if (r & FUSE_SLOW) normalize_q(s->q_q30);
-  s->flags = static_cast<uint8_t>(r & ~FUSE_SLOW);
-  return s->flags;
+  // All of what follows in one call of core/avr/ahrs_fx_avr.S, the same integers, with the
+  // working set in its own frame; it calls initialise() and the full normalize_q, the C++
+  // cold paths, itself (fx_fuse_cold, fx_fuse_slow). (It selects the dt constants before
+  // it knows whether initialise() runs, where the C++ below does not: they are a function
+  // of dt alone.)
+  return fx_avr_fuse(s, &raw, flags, dt);
 #else
   const uint8_t keep = static_cast<uint8_t>(s->flags & kAhrsHeadingUnaligned);
   if (saturated(raw.gyro)) flags |= kAhrsGyroSaturated;

@@ -1936,19 +1936,35 @@ direction_regs:
   cpc   r5, r20
 .endm
 
-; uint8_t fx_avr_fuse(AhrsFx* s, Work* k, const ImuRaw* raw, uint8_t flags, uint16_t dt):
-; one whole ahrs_fx_update past its dt clamp (flags holds kAhrsDtClamped when dt was
-; clamped). The sample's flags: saturated channels, the |f|^2 window, the field's
-; validity; then 0xFF, doing nothing, when the sample needs initialise() (the C++ runs it).
-; Otherwise the stages, in one call (one register save instead of seven; no static
-; storage): the Q15 q; with an accepted accelerometer the unit accelerometer, R(q) (all
-; rows with the field, else row 2), with the field the unit field, the gradient terms and
-; u; then the bias (zeta on) and increment, and the integration. Returns the new flags, with
-; FUSE_SLOW when normalize_q must finish |q| = 1.
+; uint8_t fx_avr_fuse(AhrsFx* s, const ImuRaw* raw, uint8_t flags, uint16_t dt): one whole
+; ahrs_fx_update past its dt clamp (flags holds kAhrsDtClamped when dt was clamped), with
+; the working set k (Work, K_SIZE bytes) in this frame. The sample's flags: saturated
+; channels, the |f|^2 window, the field's validity; then initialise() when the sample
+; needs it (fx_fuse_cold, the C++). Otherwise the stages, in one call (one register save
+; instead of seven; no static storage): the Q15 q; with an accepted accelerometer the unit
+; accelerometer, R(q) (all rows with the field, else row 2), with the field the unit field,
+; the gradient terms and u; then the bias (zeta on) and increment, the integration, and
+; normalize_q (fx_fuse_slow) when the series could not finish |q| = 1. Sets s->flags and
+; returns them.
 .global fx_avr_fuse
 .type fx_avr_fuse, @function
 fx_avr_fuse:
   PUSH_ALL
+  in    r28, 0x3D               ; k below the saved registers: SP -= K_SIZE, k = SP + 1
+  in    r29, 0x3E
+  subi  r28, lo8(K_SIZE)
+  sbci  r29, hi8(K_SIZE)
+  in    r0, 0x3F
+  cli
+  out   0x3E, r29
+  out   0x3F, r0
+  out   0x3D, r28
+  movw  r16, r18                ; from here: s r24:r25, k r22:r23, raw r20:r21, flags r18,
+  mov   r18, r20                ; dt r16:r17
+  movw  r20, r22
+  movw  r22, r28
+  subi  r22, 0xFF
+  sbci  r23, 0xFF
   ; this sample's dt constants, s->dtc[s->dt_slot]; unless initialising, when dt is not
   ; theirs, the other slot's (the slot flips), else fx_select_dt (select_dt, ahrs_fx.cpp)
 1:
@@ -2079,13 +2095,12 @@ fx_avr_fuse:
   or    r18, r20                ; (keep)
   rjmp  7f
 .Lcold:
-  in    r30, 0x3D               ; the sample's flags and mode to k[0], k[1]
-  in    r31, 0x3E
-  ldd   r26, Z+ARG_K
-  ldd   r27, Z+ARG_K+1
-  st    X+, r18
-  st    X, r19
-  ldi   r24, 0xFF
+  mov   r20, r18                ; initialise(s, raw, the sample's flags, its mode)
+  mov   r18, r19
+  ARGW  r24, r25, ARG_S
+  ARGWZ r22, r23, ARG_RAW
+  clr   r1
+  call  fx_fuse_cold            ; -> the flags
   rjmp  .Lout
 7:
   sbrs  r19, FUSE_ACCEL_BIT
@@ -2229,18 +2244,28 @@ fx_avr_fuse:
   ARGWZ r22, r23, ARG_K
   ARGWZ r20, r21, ARG_DTC
   call  integrate_body
-  lsr   r24                     ; FUSE_SLOW (bit 7) from bit 0
-  ror   r24
-  ARG   r25, ARG_FLAGS
-  or    r24, r25
+  mov   r16, r24                ; 1: normalize_q must finish |q| = 1
+  ARG   r24, ARG_FLAGS
   ARGZ  r25, ARG_CLAMPED
   tst   r25
-  breq  .Lout
+  breq  1f
   ori   r24, F_DT_CLAMPED
+1:
+  ARGWZ r26, r27, ARG_S
+  adiw  r26, S_FLAGS
+  st    X, r24                  ; s->flags
+  tst   r16
+  breq  .Lout
+  push  r24
+  ARGW  r24, r25, ARG_S+1       ; (SP one lower for the push)
+  clr   r1
+  call  fx_fuse_slow            ; normalize_q(s->q_q30)
+  pop   r24
 .Lout:
-  in    r28, 0x3D               ; the frame's 11 bytes off the stack (POP_ALL restores Y)
-  in    r29, 0x3E
-  adiw  r28, 11
+  in    r28, 0x3D               ; the frame's 11 bytes and k off the stack (POP_ALL
+  in    r29, 0x3E               ; restores Y)
+  subi  r28, lo8(-(11 + K_SIZE))
+  sbci  r29, hi8(-(11 + K_SIZE))
   in    r0, 0x3F
   cli                           ; SP's two halves written as avr-gcc's epilogues do: SREG
   out   0x3E, r29               ; back between them, its I taking effect one instruction

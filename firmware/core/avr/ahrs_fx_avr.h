@@ -47,16 +47,13 @@
 #define F_ACCEL_SAT 0x20
 #define F_DT_CLAMPED 0x40
 
-// fx_avr_fuse's mode bits and result
+// fx_avr_fuse's mode bits (fx_fuse_cold's mode)
 #define FUSE_ACCEL_BIT 0
 #define FUSE_MAG_BIT 1
 #define FUSE_ZETA_BIT 2
 #define FUSE_ACCEL (1 << FUSE_ACCEL_BIT)
 #define FUSE_MAG (1 << FUSE_MAG_BIT)
 #define FUSE_ZETA (1 << FUSE_ZETA_BIT)
-#define FUSE_SLOW 0x80   // in fx_avr_fuse's result: normalize_q must finish |q| = 1
-#define FUSE_COLD 0xFF   // fx_avr_fuse's result when initialise() must run: the first two
-                         // bytes of k then hold the sample's flags and FUSE_ACCEL | FUSE_MAG
 
 // Work (ahrs_fx.cpp)
 #define K_Q 0    // int16_t q[4]
@@ -68,6 +65,7 @@
 #define K_E 54   // int16_t e[3]
 #define K_V 60   // int32_t v[3]
 #define K_S 72   // int32_t s
+#define K_SIZE 76  // sizeof(Work): fx_avr_fuse keeps one in its frame
 
 #ifndef __ASSEMBLER__
 #include <stdint.h>
@@ -77,18 +75,22 @@ void fx_avr_rotation(void* k, uint8_t first_row);
 // unit_from_normalized(g, n, out) and unit3(in, negate, out) (0 for a zero vector)
 void fx_avr_unit_n(const int16_t* g, uint8_t n, int16_t* out);
 uint8_t fx_avr_unit3(const int16_t in[3], uint8_t negate, int16_t out[3]);
-// ahrs_fx_update past its dt clamp, in one call (flags: kAhrsDtClamped or 0): the dt
-// constants (fx_select_dt when dt is not the current slot's, unless initialising); the
-// sample's flags, then FUSE_COLD when initialise() must run (nothing else done), else the
-// stages: the Q15 q; with the accelerometer accepted unit3(accel), rotation_rows, with a
-// field unit3(mag), the gradient terms (cross_into, radial_term, field_terms) and u
-// (normalize_n, unit_from_normalized); the bias update with zeta on, increment and
-// integrate. Returns the new flags, with FUSE_SLOW when normalize_q must finish |q| = 1.
-uint8_t fx_avr_fuse(void* s, void* k, const void* raw, uint8_t flags, uint16_t dt);
+// ahrs_fx_update past its dt clamp, in one call (flags: kAhrsDtClamped or 0), with the
+// working set (Work) in its own frame: the dt constants (fx_select_dt when dt is not the
+// current slot's, unless initialising); the sample's flags, then initialise() when it must
+// run (fx_fuse_cold, nothing else done), else the stages: the Q15 q; with the
+// accelerometer accepted unit3(accel), rotation_rows, with a field unit3(mag), the
+// gradient terms (cross_into, radial_term, field_terms) and u (normalize_n,
+// unit_from_normalized); the bias update with zeta on, increment and integrate, and
+// normalize_q (fx_fuse_slow) when the step was too large for the series. Sets s->flags and
+// returns them.
+uint8_t fx_avr_fuse(void* s, const void* raw, uint8_t flags, uint16_t dt);
 // normalize_q's first pass (ahrs_fx.cpp) on q: 0 when done, else 1 with q unchanged
 uint8_t fx_avr_renorm(int32_t* q);
-// select_dt(s, dt) (ahrs_fx.cpp), for fx_avr_fuse
+// select_dt(s, dt), initialise() and normalize_q(s->q_q30) (ahrs_fx.cpp), for fx_avr_fuse
 void fx_select_dt(void* s, uint16_t dt);
+uint8_t fx_fuse_cold(void* s, const void* raw, uint8_t flags, uint8_t mode);
+void fx_fuse_slow(void* s);
 // dt_changed(s, d, dt): the constants of dt into d
 void fx_avr_dt_changed(const void* s, void* d, uint16_t dt);
 }
