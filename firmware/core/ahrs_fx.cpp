@@ -499,7 +499,7 @@ __attribute__((noinline)) uint8_t initialise(AhrsFx* s, const ImuRaw& raw, uint8
 #if defined(__AVR__)
 // The C++ that fx_avr_fuse calls: select_dt for a dt that neither slot holds, initialise()
 // for the first usable sample (its flags and mode as the assembly found them), and
-// normalize_q when a step was too large for the series (returned FUSE_SLOW otherwise).
+// normalize_q when a step was too large for the renormalisation's series.
 extern "C" void fx_select_dt(void* s, uint16_t dt) { select_dt(static_cast<AhrsFx*>(s), dt); }
 extern "C" uint8_t fx_fuse_cold(void* s, const void* raw, uint8_t flags, uint8_t mode) {
   return initialise(static_cast<AhrsFx*>(s), *static_cast<const ImuRaw*>(raw), flags,
