@@ -17,9 +17,9 @@
 // to the next sample (sigma-delta), so the integrated angle never strays from the exact one
 // by more than half a unit.
 // This C++ is the definition of every integer the filter computes, and what the host twin
-// runs. On AVR the per-sample stages (the sample's flags, the Q15 copy of q, R(q), the unit
-// vectors, the gradient terms, the direction u, the bias and increment, the integration)
-// run as assembly, core/avr/ahrs_fx_avr.S, which computes the same integers
+// runs. On AVR the per-sample stages (the sample's flags, R(q), the unit vectors, the
+// gradient terms, the direction u, the bias and increment, the integration and |q| = 1 with
+// the Q15 copy of q that the next update uses) run as assembly, core/avr/ahrs_fx_avr.S, which computes the same integers
 // (tests/test_twin.py: bit for bit on 10,000 samples with extreme inputs, and on edge
 // cases); the C++ beside each call is what it replaces. The cold paths (initial
 // orientation, dt changes, the full renormalisation) stay C++ on both, but for the
@@ -226,13 +226,14 @@ FX_AT(AhrsFx, zeta_on, S_ZETA_ON);
 FX_AT(AhrsFx, gyro_us_q16, S_GYRO_US);
 FX_AT(AhrsFx, beta_us_q16, S_BETA_US);
 FX_AT(AhrsFx, zeta_us_q16, S_ZETA_US);
+FX_AT(AhrsFx, q_q15, S_Q15);
 static_assert(F_INIT == kAhrsInitialising && F_MAG_UNUSED == kAhrsMagUnused &&
                   F_ACCEL_REJ == kAhrsAccelRejected && F_UNALIGNED == kAhrsHeadingUnaligned &&
                   F_GYRO_SAT == kAhrsGyroSaturated && F_ACCEL_SAT == kAhrsAccelSaturated &&
                   F_DT_CLAMPED == kAhrsDtClamped,
               "the flags of core/avr/ahrs_fx_avr.h");
 #undef FX_AT
-static_assert(sizeof(AhrsFx) == 119, "AhrsFx size (ahrs_fx.h)");
+static_assert(sizeof(AhrsFx) == 127, "AhrsFx size (ahrs_fx.h)");
 static_assert(kFieldMemoDtUs == FIELD_MEMO_DT_US, "core/avr/ahrs_fx_avr.h");
 #endif
 
@@ -478,6 +479,16 @@ __attribute__((noinline)) bool initial_q(AhrsFx* s, Work* k, bool use_mag) {
   return use_mag;
 }
 
+// q_q15 = q_q30 rounded, wherever q_q30 has changed (on the AVR the series pass of
+// normalize_q writes it as well: renorm_body).
+__attribute__((noinline)) void refresh_q15(AhrsFx* s) {
+#if defined(__AVR__)
+  fx_avr_q15_of4(s->q_q30, s->q_q15);
+#else
+  for (uint8_t i = 0; i < 4; ++i) s->q_q15[i] = q30_to_q15(s->q_q30[i]);
+#endif
+}
+
 // The first usable sample, or the first field after starting without one.
 __attribute__((noinline)) uint8_t initialise(AhrsFx* s, const ImuRaw& raw, uint8_t flags,
                                              bool accel_ok, bool mag_ok) {
@@ -489,6 +500,7 @@ __attribute__((noinline)) uint8_t initialise(AhrsFx* s, const ImuRaw& raw, uint8
   unit3(raw.accel, true, k.a);
   if (mag_ok) unit3(raw.mag, false, k.m);
   if (!initial_q(s, &k, mag_ok)) flags |= kAhrsMagUnused | kAhrsHeadingUnaligned;
+  refresh_q15(s);
   for (uint8_t i = 0; i < 4; ++i) s->p_resid_q16_ob[i] = resid_ob(0);
   s->flags = flags;
   return flags;
@@ -505,7 +517,13 @@ extern "C" uint8_t fx_fuse_cold(void* s, const void* raw, uint8_t flags, uint8_t
   return initialise(static_cast<AhrsFx*>(s), *static_cast<const ImuRaw*>(raw), flags,
                     (mode & FUSE_ACCEL) != 0, (mode & FUSE_MAG) != 0);
 }
-extern "C" void fx_fuse_slow(void* s) { normalize_q(static_cast<AhrsFx*>(s)->q_q30); }
+// (normalize_q's last pass is normally the assembly's series, fx_avr_renorm, which makes
+// q_q15 too; the refresh covers one that ends on the reciprocal square root.)
+extern "C" void fx_fuse_slow(void* s) {
+  AhrsFx* f = static_cast<AhrsFx*>(s);
+  normalize_q(f->q_q30);
+  refresh_q15(f);
+}
 #endif
 
 void ahrs_fx_default_settings(AhrsFxSettings* c) {
@@ -520,6 +538,7 @@ void ahrs_fx_default_settings(AhrsFxSettings* c) {
 void ahrs_fx_init(AhrsFx* s, const AhrsFxSettings* c) {
   s->q_q30[0] = 1L << 30;
   s->q_q30[1] = s->q_q30[2] = s->q_q30[3] = 0;
+  refresh_q15(s);
   for (uint8_t i = 0; i < 3; ++i) {
     s->gyro_bias_q16[i] = 0;
     s->gyro_resid_q16_ob[i] = resid_ob(0);
@@ -591,7 +610,7 @@ uint8_t ahrs_fx_update(AhrsFx* s, const ImuRaw& raw, uint32_t dt_us) {
   for (uint8_t i = 0; i < 4; ++i) k.u[i] = 0;
   if (!accel_ok) flags |= kAhrsAccelRejected;
   select_dt(s, dt);
-  for (uint8_t i = 0; i < 4; ++i) k.q[i] = q30_to_q15(s->q_q30[i]);
+  for (uint8_t i = 0; i < 4; ++i) k.q[i] = s->q_q15[i];
   if (accel_ok) {
     unit3(raw.accel, true, k.a);                  // (24)
     rotation_rows(&k, mag_ok ? 0 : 2);            // (25): e_g = row 2
@@ -616,6 +635,7 @@ uint8_t ahrs_fx_update(AhrsFx* s, const ImuRaw& raw, uint32_t dt_us) {
   }
   if (increment(s, &k, raw.gyro)) flags |= kAhrsDtClamped;  // (49), (12), (43)
   integrate(s, &k);                                          // (42)
+  refresh_q15(s);
   s->flags = static_cast<uint8_t>(flags | keep);
   return s->flags;
 #endif

@@ -77,7 +77,7 @@ struct AhrsFxDt {
   int16_t p_max;      // 0.5 rad in p units (or the int16 limit)
 };
 
-// The whole filter state; the caller owns it (119 bytes on AVR).
+// The whole filter state; the caller owns it (127 bytes on AVR).
 struct AhrsFx {
   int32_t q_q30[4];
   int32_t gyro_bias_q16[3];
@@ -88,14 +88,18 @@ struct AhrsFx {
   uint16_t gyro_resid_q16_ob[3];
   uint16_t p_resid_q16_ob[4];
   uint8_t flags;
+  // Derived from the settings by ahrs_fx_init (these three read on every update):
+  bool zeta_on;
+  uint32_t accel_lo;      // bounds of |f|^2 in counts^2
+  uint32_t accel_hi;
+  // q_q30 rounded to Q1.15 (q30_to_q15), for the next update's R(q) and q (x) p: made
+  // wherever q_q30 changes (refresh_q15), on the AVR by |q| = 1's correction itself.
+  int16_t q_q15[4];
   // Derived from the settings by ahrs_fx_init:
   uint32_t gyro_us_q16;   // half angle per count per us: Q2.30 rad * 2^16 ... see .cpp
   uint32_t beta_us_q16;   // beta * 2^31 per us, Q16
   uint32_t zeta_us_q16;   // bias gain per us, Q16
-  uint32_t accel_lo;      // bounds of |f|^2 in counts^2
-  uint32_t accel_hi;
   int32_t declination_deg_q16;
-  bool zeta_on;
   // The constants of the last two sample intervals: a board's intervals alternate between
   // two values (the MPU-9250's clock against the microsecond clock); dtc[dt_slot] is
   // this sample's.

@@ -93,6 +93,25 @@
 
 
 
+; q30_to_q15's first steps on v in r24-r27: v + 0x4000 (as v - 0xFFFFC000), to `sat` on
+; signed overflow, else bits 30..15 into r27:r26 and bit 31 into C, to `sat` when they
+; do not fit int16: when bits 31 and 30 differ, since ROL sets V = N xor C. Either way
+; S (N xor V) is then the sign of the result, the saturation's (q15_sat).
+.macro Q15_HEAD sat
+  Q15_STEPS \sat
+  brvs  \sat
+.endm
+; (the steps before the last test: V set when they do not fit)
+.macro Q15_STEPS sat
+  subi  r25, 0xC0
+  sbci  r26, 0xFF
+  sbci  r27, 0xFF
+  brvs  \sat
+  lsl   r25
+  rol   r26
+  rol   r27
+.endm
+
 ; From the int32 q in a0-a3: h = hi16(q + 0x8000) into r16:r17, l = its low word into
 ; r18:r19; n28 (r20-r23) += h h, hl (r28-r31) += h l (or = with FIRST). Clobbers r14.
 .macro SPLIT a0, a1, a2, a3, first
@@ -111,27 +130,36 @@
 .endif
 .endm
 
-; The int32 at Y += (h c + 0x80) >> 8, h in r16:r17, c in r18:r19. Clobbers r2-r5, r26, r27.
+; The int32 at Y += (h c + 0x80) >> 8, h in r16:r17, c in r18:r19, and its q30_to_q15 to
+; Z+ (the state's q_q15). Clobbers r2-r5, r20, r24-r27.
 .type correct_q, @function
 correct_q:
   MULSS r2, r3, r4, r5, r16, r17, r18, r19
-  clr   r26
+  clr   r20
   sbrc  r5, 7
-  com   r26             ; the sign byte of P >> 8
+  com   r20             ; the sign byte of P >> 8
   lsl   r2              ; (P + 0x80) >> 8 = (P >> 8) + bit 7 of P, that bit the carry in
-  ld    r27, Y
-  adc   r27, r3
-  st    Y, r27
-  ldd   r27, Y+1
-  adc   r27, r4
-  std   Y+1, r27
-  ldd   r27, Y+2
-  adc   r27, r5
-  std   Y+2, r27
+  ld    r24, Y
+  adc   r24, r3
+  st    Y, r24
+  ldd   r25, Y+1
+  adc   r25, r4
+  std   Y+1, r25
+  ldd   r26, Y+2
+  adc   r26, r5
+  std   Y+2, r26
   ldd   r27, Y+3
-  adc   r27, r26
+  adc   r27, r20
   std   Y+3, r27
+  Q15_HEAD 1f
+2:
+  st    Z+, r26
+  st    Z+, r27
   ret
+1:
+  rcall q15_sat
+  movw  r26, r24
+  rjmp  2b
 .size correct_q, .-correct_q
 
 ; d = the sign byte of the int32 whose top byte is t (0x00 or 0xFF)
@@ -225,29 +253,29 @@ integrate_body:
   ldd   r22, Z+K_P+6
   ldd   r23, Z+K_P+7
   ; w
-  ldd   r16, Z+K_Q+0
-  ldd   r17, Z+K_Q+1
+  ldd   r16, Y+S_Q15+0
+  ldd   r17, Y+S_Q15+1
   PTERM MULSS, r2, r3, r4, r5, 0         ; w' = w p0
   PTERM MULSS, r6, r7, r8, r9, 2         ; x' = w p1
   MULSS r10, r11, r12, r13, r16, r17, r20, r21    ; y' = w p2
   MULSS r24, r25, r26, r27, r16, r17, r22, r23    ; z' = w p3
   ; x
-  ldd   r16, Z+K_Q+2
-  ldd   r17, Z+K_Q+3
+  ldd   r16, Y+S_Q15+2
+  ldd   r17, Y+S_Q15+3
   PTERM MACC, r6, r7, r8, r9, 0          ; x' += x p0
   PTERM MSCC, r2, r3, r4, r5, 2          ; w' -= x p1
   MACC  r24, r25, r26, r27, r16, r17, r20, r21    ; z' += x p2
   MSCC  r10, r11, r12, r13, r16, r17, r22, r23    ; y' -= x p3
   ; y
-  ldd   r16, Z+K_Q+4
-  ldd   r17, Z+K_Q+5
+  ldd   r16, Y+S_Q15+4
+  ldd   r17, Y+S_Q15+5
   PTERM MACC, r10, r11, r12, r13, 0      ; y' += y p0
   PTERM MSCC, r24, r25, r26, r27, 2      ; z' -= y p1
   MSCC  r2, r3, r4, r5, r16, r17, r20, r21        ; w' -= y p2
   MACC  r6, r7, r8, r9, r16, r17, r22, r23        ; x' += y p3
   ; z
-  ldd   r16, Z+K_Q+6
-  ldd   r17, Z+K_Q+7
+  ldd   r16, Y+S_Q15+6
+  ldd   r17, Y+S_Q15+7
   PTERM MACC, r24, r25, r26, r27, 0      ; z' += z p0
   PTERM MACC, r10, r11, r12, r13, 2      ; y' += z p1
   MSCC  r6, r7, r8, r9, r16, r17, r20, r21        ; x' -= z p2
@@ -294,7 +322,7 @@ integrate_body:
 
 ; renorm_body (Y = q, also in r2-r5, r6-r9, r10-r13, r24-r27; ZERO = 0) -> r24:
 ; normalize_q's first pass (ahrs_fx.cpp) when |q|^2 - 1 is small enough for its series
-; (then 0), else 1 with q as it was.
+; (then 0, with s->q_q15 made too: q is always s->q_q30, at s), else 1 with q as it was.
 .type renorm_body, @function
 renorm_body:
   ; |q|^2 - 1 = sum h^2 + (sum h l) / 2^15 - 1 (Q28): n28 in r20-r23, hl in r28-r31 (Y
@@ -412,16 +440,20 @@ renorm_body:
   ldi   r18, 0x00
   ldi   r19, 0x80
 9:
+  movw  r6, r22                 ; h2, h3 out of correct_q's way
+  movw  r8, r24
+  movw  r30, r28
+  adiw  r30, S_Q15              ; Z = s->q_q15 (q is s->q_q30, at s)
   movw  r16, r10
   rcall correct_q
   adiw  r28, 4
   movw  r16, r12
   rcall correct_q
   adiw  r28, 4
-  movw  r16, r22
+  movw  r16, r6
   rcall correct_q
   adiw  r28, 4
-  movw  r16, r24
+  movw  r16, r8
   rcall correct_q
   ldi   r24, 0
 .Lret:
@@ -459,25 +491,6 @@ fx_avr_renorm:
 
 
 
-; q30_to_q15's first steps on v in r24-r27: v + 0x4000 (as v - 0xFFFFC000), to `sat` on
-; signed overflow, else bits 30..15 into r27:r26 and bit 31 into C, to `sat` when they
-; do not fit int16: when bits 31 and 30 differ, since ROL sets V = N xor C. Either way
-; S (N xor V) is then the sign of the result, the saturation's (q15_sat).
-.macro Q15_HEAD sat
-  Q15_STEPS \sat
-  brvs  \sat
-.endm
-; (the steps before the last test: V set when they do not fit)
-.macro Q15_STEPS sat
-  subi  r25, 0xC0
-  sbci  r26, 0xFF
-  sbci  r27, 0xFF
-  brvs  \sat
-  lsl   r25
-  rol   r26
-  rol   r27
-.endm
-
 ; r24:r25 = q30_to_q15(r24-r27) (fx_math.cpp): round(v / 2^15), saturated. Clobbers
 ; r26, r27.
 .type q15_of, @function
@@ -496,6 +509,32 @@ q15_sat:
   ldi   r24, 0x00               ; < -2^30: -32768
   ldi   r25, 0x80
   ret
+
+; void fx_avr_q15_of4(const int32_t q[4], int16_t out[4]): refresh_q15 (ahrs_fx.cpp),
+; out[i] = q30_to_q15(q[i]), for the cold paths that change q
+.global fx_avr_q15_of4
+.type fx_avr_q15_of4, @function
+fx_avr_q15_of4:
+  movw  r30, r24                ; Z = q
+  movw  r26, r22                ; X = out
+  ldi   r18, 4
+1:
+  ld    r24, Z+
+  ld    r25, Z+
+  ld    r20, Z+
+  ld    r21, Z+
+  push  r26
+  push  r27
+  movw  r26, r20
+  rcall q15_of
+  pop   r27
+  pop   r26
+  st    X+, r24
+  st    X+, r25
+  dec   r18
+  brne  1b
+  ret
+.size fx_avr_q15_of4, .-fx_avr_q15_of4
 
 ; r24-r27 = A -+ B (A r2-r5, B r6-r9)
 .macro SUM_AB
@@ -546,11 +585,13 @@ q15_sat:
 
 
 ; void fx_avr_rotation(Work* k, uint8_t first_row): rotation_rows (ahrs_fx.cpp): the rows
-; of R(q) from first_row (0 or 2) on, from the Q15 quaternion k->q.
+; of R(q) from first_row (0 or 2) on, from the Q15 quaternion k->q. rotation_body takes the
+; Q15 q's address in r20:r21 (fx_avr_fuse's is the state's copy, s->q_q15).
 .global fx_avr_rotation
 .type fx_avr_rotation, @function
 fx_avr_rotation:
   PUSH_ALL
+  movw  r20, r24                ; q = k->q (K_Q = 0)
   rcall rotation_body
   clr   r1
   POP_ALL
@@ -561,14 +602,15 @@ rotation_body:
   movw  r30, r24                ; Z = k
   mov   r14, r22                ; first_row
   clr   ZERO
-  ldd   r16, Z+K_Q+0            ; w
-  ldd   r17, Z+K_Q+1
-  ldd   r18, Z+K_Q+2            ; x
-  ldd   r19, Z+K_Q+3
-  ldd   r20, Z+K_Q+4            ; y
-  ldd   r21, Z+K_Q+5
-  ldd   r22, Z+K_Q+6            ; z
-  ldd   r23, Z+K_Q+7
+  movw  r26, r20                ; X = the Q15 q
+  ld    r16, X+                 ; w
+  ld    r17, X+
+  ld    r18, X+                 ; x
+  ld    r19, X+
+  ld    r20, X+                 ; y
+  ld    r21, X+
+  ld    r22, X+                 ; z
+  ld    r23, X
   sbrc  r14, 1                 ; (first_row 2: from row 2 on)
   rjmp  1f
   MULSS r2, r3, r4, r5, r18, r19, r20, r21          ; xy
@@ -2117,30 +2159,7 @@ fx_avr_fuse:
   in    r31, 0x3E
   std   Z+ARG_FLAGS, r18
   std   Z+ARG_MODE, r19
-  ; the Q15 q (s->q_q30 is at s, k->q at k)
-  ldd   r26, Z+ARG_K
-  ldd   r27, Z+ARG_K+1
-  movw  r30, r26
-  ldi   r18, 4
-9:
-  ld    r24, Y+
-  ld    r25, Y+
-  ld    r26, Y+
-  ld    r27, Y+
-  Q15_HEAD 11f                  ; q15_of in line
-10:
-  st    Z+, r26
-  st    Z+, r27
-  dec   r18
-  brne  9b
-  rjmp  13f
-11:
-  call  q15_sat                 ; (+1 saturates)
-  movw  r26, r24
-  rjmp  10b
-13:
-  ARG   r18, ARG_MODE
-  sbrc  r18, FUSE_ACCEL_BIT
+  sbrc  r19, FUSE_ACCEL_BIT      ; (the state keeps q's Q15 copy: s->q_q15)
   rjmp  14f
   ARGW  r26, r27, ARG_K         ; no correction: u = 0
   movw  r30, r26
@@ -2167,6 +2186,9 @@ fx_avr_fuse:
   ARGZ  r18, ARG_MODE
   sbrc  r18, FUSE_MAG_BIT
   ldi   r22, 0
+  ARGWZ r20, r21, ARG_S
+  subi  r20, lo8(-(S_Q15))
+  sbci  r21, hi8(-(S_Q15))      ; s->q_q15
   call  rotation_body
   ARG   r18, ARG_MODE
   sbrs  r18, FUSE_MAG_BIT
@@ -2322,10 +2344,12 @@ mulhi_uu:
 ; (r22:r23)
 .macro MULHI_DT off
   movw  r30, r16
-  ldd   r18, Z+\off
-  ldd   r19, Z+\off+1
-  ldd   r20, Z+\off+2
-  ldd   r21, Z+\off+3
+  subi  r30, lo8(-(\off))
+  sbci  r31, hi8(-(\off))
+  ld    r18, Z+
+  ld    r19, Z+
+  ld    r20, Z+
+  ld    r21, Z
   rcall mulhi_uu
 .endm
 ; the uint32 r24-r27 to Y+off

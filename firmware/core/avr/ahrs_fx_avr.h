@@ -9,17 +9,18 @@
 #define S_GRESID 28      // uint16_t gyro_resid_q16_ob[3]
 #define S_PRESID 34      // uint16_t p_resid_q16_ob[4]
 #define S_FLAGS 42       // uint8_t flags
-#define S_GYRO_US 43     // uint32_t gyro_us_q16
-#define S_BETA_US 47     // uint32_t beta_us_q16
-#define S_ZETA_US 51     // uint32_t zeta_us_q16
-#define S_ACCEL_LO 55    // uint32_t accel_lo
-#define S_ACCEL_HI 59    // uint32_t accel_hi
-#define S_ZETA_ON 67     // bool zeta_on
-#define S_DTC 68        // AhrsFxDt dtc[2]
+#define S_ZETA_ON 43     // bool zeta_on
+#define S_ACCEL_LO 44    // uint32_t accel_lo
+#define S_ACCEL_HI 48    // uint32_t accel_hi
+#define S_Q15 52         // int16_t q_q15[4] (ldd from s reaches it: below 64)
+#define S_GYRO_US 60     // uint32_t gyro_us_q16
+#define S_BETA_US 64     // uint32_t beta_us_q16
+#define S_ZETA_US 68     // uint32_t zeta_us_q16
+#define S_DTC 76        // AhrsFxDt dtc[2]
 #define DTC_SIZE 19
-#define S_DT_SLOT 106    // uint8_t dt_slot
-#define S_MAG_IN 107     // int16_t mag_in[3]
-#define S_MAG_UNIT 113   // int16_t mag_unit_q15[3]
+#define S_DT_SLOT 114    // uint8_t dt_slot
+#define S_MAG_IN 115     // int16_t mag_in[3]
+#define S_MAG_UNIT 121   // int16_t mag_unit_q15[3]
 // dt below which the field's unit vector is kept (kFieldMemoDtUs, ahrs_fx.cpp): a
 // multiple of 256, so that the high byte alone decides
 #define FIELD_MEMO_DT_US 0x2300
@@ -85,6 +86,8 @@ uint8_t fx_avr_unit3(const int16_t in[3], uint8_t negate, int16_t out[3]);
 // normalize_q (fx_fuse_slow) when the step was too large for the series. Sets s->flags and
 // returns them.
 uint8_t fx_avr_fuse(void* s, const void* raw, uint8_t flags, uint16_t dt);
+// refresh_q15 (ahrs_fx.cpp): out[i] = q30_to_q15(q[i])
+void fx_avr_q15_of4(const int32_t q[4], int16_t out[4]);
 // normalize_q's first pass (ahrs_fx.cpp) on q: 0 when done, else 1 with q unchanged
 uint8_t fx_avr_renorm(int32_t* q);
 // select_dt(s, dt), initialise() and normalize_q(s->q_q30) (ahrs_fx.cpp), for fx_avr_fuse
