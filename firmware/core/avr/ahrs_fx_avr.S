@@ -591,7 +591,10 @@ fx_avr_q15_of4:
 .type fx_avr_rotation, @function
 fx_avr_rotation:
   PUSH_ALL
-  movw  r20, r24                ; q = k->q (K_Q = 0)
+  movw  r20, r24                ; q = k->q
+.if K_Q != 0
+.error "fx_avr_rotation takes k->q at k"
+.endif
   rcall rotation_body
   clr   r1
   POP_ALL
