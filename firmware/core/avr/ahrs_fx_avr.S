@@ -236,9 +236,10 @@ correct_q:
 .endm
 
 ; integrate_body (s r24:r25, k r22:r23, the dt constants r20:r21) -> r24
-; (42) q <- q + q (x) p, shifted to Q30, then the small-step renormalisation of
-; normalize_q's first pass. Returns 1 (without renormalising) when |q|^2 - 1 is too large
-; for it: the caller then runs normalize_q.
+; (42) q <- q + q (x) p (q's Q15 copy s->q_q15, p k->p), shifted to Q30, then the
+; small-step renormalisation of normalize_q's first pass, which makes s->q_q15 anew.
+; Returns 1 (without renormalising) when |q|^2 - 1 is too large for it: the caller then
+; runs normalize_q.
 .type integrate_body, @function
 integrate_body:
   movw  r28, r24                ; Y = s
