@@ -1455,54 +1455,45 @@ mulhi_round_sub:
 .size mulhi_round_sub, .-mulhi_round_sub
 
 ; One bias component (47), (48): the int32 at X (advanced by 4) += mulhi_round(u, zdt),
-; clamped to +-2^30; u in r16:r17, zdt in r10-r13. With zdt below 2^16 (its usual size),
-; round(P / 2^16) of P = u zdt is (P >> 16) + bit 15 of P, that bit taken as the carry of
-; the first addition. Clobbers r2-r5, r18-r25.
+; clamped to +-2^30; u in r16:r17, zdt in r10-r13. The term comes in r22-r25 with the
+; carry in: with zdt below 2^16 (its usual size), round(P / 2^16) of P = u zdt is
+; (P >> 16) + bit 15 of P, that bit the carry; else mulhi_round_sub's, carry 0.
+; Clobbers r2-r5, r18-r25.
 .type bias_sub, @function
 bias_sub:
   cp    r12, ZERO
   cpc   r13, ZERO
   brne  1f
   movw  r18, r10
-  MULSU16 r2, r3, r4, r5, r16, r17, r18, r19        ; P = u zdt
-  clr   r20
-  sbrc  r5, 7
-  com   r20                                         ; (P >> 16 sign-extended)
-  lsl   r3
-  ld    r21, X
-  adc   r21, r4
-  st    X+, r21
-  ld    r21, X
-  adc   r21, r5
-  st    X+, r21
-  ld    r21, X
-  adc   r21, r20
-  st    X+, r21
-  ld    r21, X
-  adc   r21, r20
-  st    X+, r21
+  MULSU16 r20, r21, r22, r23, r16, r17, r18, r19    ; P = u zdt
+  clr   r24
+  sbrc  r23, 7
+  com   r24
+  mov   r25, r24                                    ; (P >> 16 sign-extended)
+  lsl   r21
   rjmp  2f
 1:
   rcall mulhi_round_sub                             ; r22-r25 = u zdt
-  ld    r21, X
-  add   r21, r22
-  st    X+, r21
-  ld    r21, X
-  adc   r21, r23
-  st    X+, r21
-  ld    r21, X
-  adc   r21, r24
-  st    X+, r21
-  ld    r21, X
-  adc   r21, r25
-  st    X+, r21
+  clc
 2:
-  cpi   r21, 0x40               ; within +-2^30 (always but in absurd states)
+  ld    r19, X
+  adc   r19, r22
+  st    X+, r19
+  ld    r19, X
+  adc   r19, r23
+  st    X+, r19
+  ld    r19, X
+  adc   r19, r24
+  st    X+, r19
+  ld    r19, X
+  adc   r19, r25
+  st    X+, r19
+  cpi   r19, 0x40               ; within +-2^30 (always but in absurd states)
   brlo  3f
-  cpi   r21, 0xC0
+  cpi   r19, 0xC0
   brsh  3f
   ldi   r20, 0x40               ; at or above 2^30: 2^30
-  sbrc  r21, 7
+  sbrc  r19, 7
   ldi   r20, 0xC0               ; below -2^30: -2^30
   st    -X, r20
   st    -X, ZERO
