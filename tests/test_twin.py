@@ -293,6 +293,23 @@ def test_avr_and_twin_agree_on_edge_cases(emulator, board):
         assert bad.size == 0, f"{field} differs first at sample {bad[:1]}"
 
 
+def test_avr_and_twin_agree_with_the_field_along_gravity(emulator, board):
+    """A turn with the field parallel to gravity: h_z^2 then exceeds |m|^2 now and then, by
+    the roundings of R(q) and m, and b_x = sqrt(|m|^2 - h_z^2) takes 0 (about one sample in
+    ten here)."""
+    rate_dps = np.array([20.0, -13.0, 7.0])
+    turn = Rotation.from_rotvec(np.radians(rate_dps) * 0.01 * np.arange(800)[:, None])
+    down = turn.inv().apply([0.0, 0.0, 1.0])
+    g = np.tile(np.rint(rate_dps * twin.GYRO_LSB_PER_DPS[0]), (800, 1)).astype(int)
+    a, m = np.rint(-down * 8192).astype(int), np.rint(down * 300).astype(int)
+    dt = np.full(800, DT_US)
+    settings = twin.TwinSettings(gyro_fs=0)
+    avr = twin.run_on_avr(g, a, m, None, dt, settings, board=board)  # None: all valid
+    host = twin.run(g, a, m, None, dt, settings)
+    for field in ("q_q30", "ypr_deg_q16", "flags", "gyro_bias_q16"):
+        assert np.array_equal(getattr(avr, field), getattr(host, field)), field
+
+
 def test_avr_core_functions_agree_bit_for_bit(emulator, board):
     rng = np.random.default_rng(12)
     n = 4000

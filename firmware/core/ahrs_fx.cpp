@@ -237,23 +237,30 @@ static_assert(sizeof(AhrsFx) == 127, "AhrsFx size (ahrs_fx.h)");
 static_assert(kFieldMemoDtUs == FIELD_MEMO_DT_US, "core/avr/ahrs_fx_avr.h");
 #endif
 
-// R(q) from the Q15 quaternion. Products qa qb, then each entry 2 (P1 -+ P2) or
-// 1 - 2 (P1 + P2): kRot gives the product pairs as index nibbles (w x y z = 0 1 2 3), the
-// two products of each entry, and the kind (bit 7: diagonal, bit 6: minus).
-#if !defined(__AVR__)
+// R(q) from the Q15 quaternion, the rows that `rows` names (kRowsAll; kRowsField, rows 0
+// and 2: e_b and h_z; kRowsGravity, row 2: e_g). Products qa qb, then each entry
+// 2 (P1 -+ P2) or 1 - 2 (P1 + P2): kRot gives the product pairs as index nibbles
+// (w x y z = 0 1 2 3), the two products of each entry, and the kind (bit 7: diagonal,
+// bit 6: minus).
+const uint8_t kRowsAll = 0, kRowsField = 1, kRowsGravity = 2;
+#if defined(__AVR__)
+static_assert(kRowsAll == ROWS_ALL && kRowsField == ROWS_FIELD && kRowsGravity == ROWS_GRAVITY,
+              "rotation_rows' rows (core/avr/ahrs_fx_avr.h)");
+#else
 const uint8_t kProd[9] = {0x11, 0x22, 0x33, 0x12, 0x13, 0x23, 0x01, 0x02, 0x03};
 //                       xx    yy    zz    xy    xz    yz    wx    wy    wz
 const uint8_t kRot[9][2] = {{0x81, 2}, {0x43, 8}, {0x04, 7},   // 1-2(yy+zz) 2(xy-wz) 2(xz+wy)
                             {0x03, 8}, {0x80, 2}, {0x45, 6},   // 2(xy+wz) 1-2(xx+zz) 2(yz-wx)
                             {0x44, 7}, {0x05, 6}, {0x80, 1}};  // 2(xz-wy) 2(yz+wx) 1-2(xx+yy)
 #endif
-__attribute__((noinline)) void rotation_rows(Work* k, uint8_t first_row) {
+__attribute__((noinline)) void rotation_rows(Work* k, uint8_t rows) {
 #if defined(__AVR__)
-  fx_avr_rotation(k, first_row);
+  fx_avr_rotation(k, rows);
 #else
   int32_t pr[9];
   for (uint8_t i = 0; i < 9; ++i) pr[i] = mul_ss(k->q[kProd[i] >> 4], k->q[kProd[i] & 15]);
-  for (uint8_t i = static_cast<uint8_t>(3 * first_row); i < 9; ++i) {
+  for (uint8_t i = 0; i < 9; ++i) {
+    if ((rows == kRowsGravity && i < 6) || (rows == kRowsField && i >= 3 && i < 6)) continue;
     const uint8_t kind = kRot[i][0];
     const int32_t a = pr[kind & 15], b = pr[kRot[i][1]];
     int32_t v;
@@ -291,10 +298,10 @@ __attribute__((noinline)) int32_t radial_term(const int16_t* c, int16_t r0, int1
 // The field terms: (45), (46), (29), adding e_b x m to v and (e_b - b).(e_b - m) to s.
 __attribute__((noinline)) void field_terms(Work* k) {
   const int16_t* g = k->r + 6;
-  const int16_t hx = q30_to_q15(dot3(k->r, k->m));
-  const int16_t hy = q30_to_q15(dot3(k->r + 3, k->m));
   const int16_t hz = q30_to_q15(dot3(g, k->m));
-  const uint16_t bxu = sqrt_q30_to_q15(static_cast<uint32_t>(mac2(hx, hx, hy, hy)));
+  int32_t bx2 = dot3(k->m, k->m) - mul_ss(hz, hz);
+  if (bx2 < 0) bx2 = 0;
+  const uint16_t bxu = sqrt_q30_to_q15(static_cast<uint32_t>(bx2));
   const int16_t bx = bxu > 32767u ? static_cast<int16_t>(32767) : static_cast<int16_t>(bxu);
   for (uint8_t i = 0; i < 3; ++i) k->e[i] = q30_to_q15(mac2(bx, k->r[i], hz, g[i]));
   cross_into(k->v, k->e, k->m, true);
@@ -435,7 +442,7 @@ __attribute__((noinline)) bool initial_q(AhrsFx* s, Work* k, bool use_mag) {
     k->q[0] = k->q[2] = k->q[3] = 0;
     k->q[1] = 32767;
   }
-  rotation_rows(k, 0);
+  rotation_rows(k, kRowsAll);
   int16_t cs[2] = {1, 0};  // the reference's horizontal direction in NED, any scale
   for (uint8_t pass = 0; pass < 2; ++pass) {
     int32_t h[2];
@@ -613,7 +620,7 @@ uint8_t ahrs_fx_update(AhrsFx* s, const ImuRaw& raw, uint32_t dt_us) {
   for (uint8_t i = 0; i < 4; ++i) k.q[i] = s->q_q15[i];
   if (accel_ok) {
     unit3(raw.accel, true, k.a);                  // (24)
-    rotation_rows(&k, mag_ok ? 0 : 2);            // (25): e_g = row 2
+    rotation_rows(&k, mag_ok ? kRowsField : kRowsGravity);  // (25): e_g = row 2
     if (mag_ok) field_unit(s, raw.mag, dt, k.m);  // (28)
     cross_into(k.v, k.r + 6, k.a, false);         // v = e_g x a
     k.s = radial_term(k.r + 6, 0, 32767, k.a);    // (e_g - d).(e_g - a)

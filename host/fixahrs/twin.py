@@ -166,10 +166,7 @@ class Twin:
         g = _i16x3(gyro, n)
         a = _i16x3(accel, n)
         m = np.zeros((n, 3), np.int16) if mag is None else _i16x3(mag, n)
-        if mag_valid is None:
-            mv = np.full(n, 0 if mag is None else 1, dtype=np.uint8)
-        else:
-            mv = np.ascontiguousarray(np.asarray(mag_valid).astype(bool), dtype=np.uint8)
+        mv = np.ascontiguousarray(_valid_of(mag, mag_valid, n), dtype=np.uint8)
         dt = np.ascontiguousarray(np.broadcast_to(np.asarray(dt_us, dtype=np.uint32), (n,)))
         out = TwinRun(np.zeros((n, 4), np.int32), np.zeros((n, 3), np.int32),
                       np.zeros(n, np.uint8), np.zeros((n, 3), np.int32))
@@ -277,6 +274,13 @@ UART_IN_RECORD = np.dtype([("tag", "u1"), ("gyro", "<i2", 3), ("accel", "<i2", 3
                            ("mag", "<i2", 3), ("mag_valid", "u1"), ("dt_us", "<u4")])
 
 
+def _valid_of(mag, mag_valid, n: int) -> np.ndarray:
+    """Each sample's field validity: as given, or else every sample's when there is a field."""
+    if mag_valid is None:
+        return np.full(n, mag is not None)
+    return np.broadcast_to(np.asarray(mag_valid).astype(bool), (n,))
+
+
 def encode_uart_input(gyro, accel, mag, mag_valid, dt_us, settings: TwinSettings) -> bytes:
     """The host -> board byte stream of bench_uart.cpp: 'C' settings, n 'S' samples, 'E'."""
     n = len(gyro)
@@ -289,8 +293,8 @@ def encode_uart_input(gyro, accel, mag, mag_valid, dt_us, settings: TwinSettings
     rec["tag"] = ord("S")
     rec["gyro"] = _i16x3(gyro, n)
     rec["accel"] = _i16x3(accel, n)
-    rec["mag"] = _i16x3(mag, n)
-    rec["mag_valid"] = np.asarray(mag_valid).astype(bool)
+    rec["mag"] = 0 if mag is None else _i16x3(mag, n)
+    rec["mag_valid"] = _valid_of(mag, mag_valid, n)
     rec["dt_us"] = np.broadcast_to(np.asarray(dt_us, dtype=np.uint32), (n,))
     return head + rec.tobytes() + b"E"
 

@@ -585,8 +585,9 @@ fx_avr_q15_of4:
 .size q15_of, .-q15_of
 
 
-; void fx_avr_rotation(Work* k, uint8_t first_row): rotation_rows (ahrs_fx.cpp): the rows
-; of R(q) from first_row (0 or 2) on, from the Q15 quaternion k->q. rotation_body takes the
+; void fx_avr_rotation(Work* k, uint8_t rows): rotation_rows (ahrs_fx.cpp): the rows of
+; R(q) that rows names (ROWS_ALL, ROWS_FIELD: 0 and 2, ROWS_GRAVITY: 2), from the Q15
+; quaternion k->q. rotation_body takes the
 ; Q15 q's address in r20:r21 (fx_avr_fuse's is the state's copy, s->q_q15).
 .global fx_avr_rotation
 .type fx_avr_rotation, @function
@@ -604,7 +605,7 @@ fx_avr_rotation:
 .type rotation_body, @function
 rotation_body:
   movw  r30, r24                ; Z = k
-  mov   r14, r22                ; first_row
+  mov   r14, r22                ; rows
   clr   ZERO
   movw  r26, r20                ; X = the Q15 q
   ld    r16, X+                 ; w
@@ -615,12 +616,14 @@ rotation_body:
   ld    r21, X+
   ld    r22, X+                 ; z
   ld    r23, X
-  sbrc  r14, 1                 ; (first_row 2: from row 2 on)
+  sbrc  r14, 1                 ; (ROWS_GRAVITY: row 2 alone)
   rjmp  1f
   MULSS r2, r3, r4, r5, r18, r19, r20, r21          ; xy
   MULSS r6, r7, r8, r9, r16, r17, r22, r23          ; wz
   DIFF_AB
   STORE_R 1, 1                                         ; 2 (xy - wz)
+  sbrc  r14, 0                 ; (ROWS_FIELD: no row 1)
+  rjmp  1f
   SUM_AB
   STORE_R 3, 1                                         ; 2 (xy + wz)
 1:
@@ -628,7 +631,7 @@ rotation_body:
   MULSS r6, r7, r8, r9, r16, r17, r20, r21          ; wy
   DIFF_AB
   STORE_R 6, 1                                         ; 2 (xz - wy)
-  sbrc  r14, 1                 ; (first_row 2: from row 2 on)
+  sbrc  r14, 1                 ; (ROWS_GRAVITY: row 2 alone)
   rjmp  2f
   SUM_AB
   STORE_R 2, 1                                         ; 2 (xz + wy)
@@ -637,8 +640,8 @@ rotation_body:
   MULSS r6, r7, r8, r9, r16, r17, r18, r19          ; wx
   SUM_AB
   STORE_R 7, 1                                         ; 2 (yz + wx)
-  sbrc  r14, 1                 ; (first_row 2: from row 2 on)
-  rjmp  3f
+  tst   r14                    ; (row 1 only with ROWS_ALL)
+  brne  3f
   DIFF_AB
   STORE_R 5, 1                                         ; 2 (yz - wx)
 3:
@@ -646,7 +649,7 @@ rotation_body:
   SQSS  r6, r7, r8, r9, r20, r21          ; yy
   SUM_AB
   DIAG  8                                           ; 1 - 2 (xx + yy)
-  sbrc  r14, 1                 ; (first_row 2: from row 2 on)
+  sbrc  r14, 1                 ; (ROWS_GRAVITY: row 2 alone)
   rjmp  4f
   SQSS  r10, r11, r12, r13, r22, r23      ; zz
   movw  r24, r6
@@ -656,6 +659,8 @@ rotation_body:
   adc   r26, r12
   adc   r27, r13
   DIAG  0                                           ; 1 - 2 (yy + zz)
+  sbrc  r14, 0
+  ret
   movw  r24, r2
   movw  r26, r4
   add   r24, r10
@@ -1349,20 +1354,26 @@ gradient_body:
   ldd   r19, Y+K_M+3
   ldd   r20, Y+K_M+4
   ldd   r21, Y+K_M+5
-  ZK    K_R
-  rcall row3_sub
-  movw  r6, r24                 ; hx
-  rcall row3_sub
-  movw  r8, r24                 ; hy
+  ZK    K_R+12
   rcall row3_sub
   movw  r10, r24                ; hz
-  movw  r16, r6
-  movw  r18, r8
   SQSS  r2, r3, r4, r5, r16, r17
   SQACC r2, r3, r4, r5, r18, r19
+  SQACC r2, r3, r4, r5, r20, r21
+  movw  r16, r10
+  SQSS  r6, r7, r8, r9, r16, r17
+  sub   r2, r6                  ; |m|^2 - hz^2, at least 0
+  sbc   r3, r7
+  sbc   r4, r8
+  sbc   r5, r9
+  brpl  3f
+  clr   r2
+  clr   r3
+  movw  r4, r2
+3:
   push  r10
   push  r11
-  rcall sqrt_sub                ; bx = sqrt(hx^2 + hy^2)
+  rcall sqrt_sub                ; bx = sqrt(|m|^2 - hz^2)
   pop   r11
   pop   r10
   sbrs  r25, 7
@@ -2177,10 +2188,10 @@ fx_avr_fuse:
   set                           ; |f|^2 is still in r2-r5
   call  unit3_body              ; a = -f / |f|
   ARGW  r24, r25, ARG_K
-  ldi   r22, 2
+  ldi   r22, ROWS_GRAVITY
   ARGZ  r18, ARG_MODE
   sbrc  r18, FUSE_MAG_BIT
-  ldi   r22, 0
+  ldi   r22, ROWS_FIELD
   ARGWZ r20, r21, ARG_S
   subi  r20, lo8(-(S_Q15))
   sbci  r21, hi8(-(S_Q15))      ; s->q_q15

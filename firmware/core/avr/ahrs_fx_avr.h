@@ -68,11 +68,16 @@
 #define K_S 72   // int32_t s
 #define K_SIZE 76  // sizeof(Work): fx_avr_fuse keeps one in its frame
 
+// rotation_rows' rows (ahrs_fx.cpp): bit 0 leaves out row 1, bit 1 rows 0 and 1
+#define ROWS_ALL 0
+#define ROWS_FIELD 1
+#define ROWS_GRAVITY 2
+
 #ifndef __ASSEMBLER__
 #include <stdint.h>
 extern "C" {
-// rotation_rows(k, first_row), first_row 0 or 2
-void fx_avr_rotation(void* k, uint8_t first_row);
+// rotation_rows(k, rows), rows ROWS_ALL, ROWS_FIELD or ROWS_GRAVITY
+void fx_avr_rotation(void* k, uint8_t rows);
 // unit_from_normalized(g, n, out) and unit3(in, negate, out) (0 for a zero vector)
 void fx_avr_unit_n(const int16_t* g, uint8_t n, int16_t* out);
 uint8_t fx_avr_unit3(const int16_t in[3], uint8_t negate, int16_t out[3]);
