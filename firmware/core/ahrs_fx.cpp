@@ -3,7 +3,8 @@
 //
 // One update, with q the unit quaternion (body -> NED) and R(q) its matrix:
 //   e_g = R^T d (d = (0,0,1), NED down), a = -f/|f|            gravity: (25)
-//   h = R m, b = (sqrt(hx^2 + hy^2), 0, hz), e_b = R^T b       field: (45), (46), (29)
+//   h_z = (R m)_z, b = (b_x, 0, h_z), e_b = R^T b               field: (45), (46), (29)
+//     b_x = sqrt(|m|^2 - h_z^2), the report's sqrt(h_x^2 + h_y^2) for an orthonormal R
 //   J^T f = 2 q (x) (s, v)                                     the gradient (34), with
 //     v = e_g x a + e_b x m,  s = (e_g - d).(e_g - a) + (e_b - b).(e_b - m)
 //   u = (s, v) / |(s, v)|: q_dot_eps = q (x) u                 (44)
@@ -296,6 +297,11 @@ __attribute__((noinline)) int32_t radial_term(const int16_t* c, int16_t r0, int1
 }
 
 // The field terms: (45), (46), (29), adding e_b x m to v and (e_b - b).(e_b - m) to s.
+// b_x = sqrt(|m|^2 - h_z^2), which equals the report's sqrt(h_x^2 + h_y^2) for an
+// orthonormal R and needs neither h_x, h_y nor R's row 1 (9 products fewer). The Q15 R is
+// orthonormal to ~2^-15 only, which moves the static pitch by ~0.002 deg against the
+// reference (docs/filter.md); |m|^2 - h_z^2 can fall below 0 by those roundings when the
+// field is along gravity, and b_x is then 0.
 __attribute__((noinline)) void field_terms(Work* k) {
   const int16_t* g = k->r + 6;
   const int16_t hz = q30_to_q15(dot3(g, k->m));

@@ -1321,7 +1321,7 @@ e_row:
 ; gradient_body (k r24:r25, mag r22): the gradient terms of ahrs_fx_update, then on into
 ; direction_regs (u):
 ;   s = radial(e_g, 0, 32767, a), v = e_g x a / 2            (radial_term, cross_into)
-; and with mag, field_terms: h = R m, b_x = sqrt(h_x^2 + h_y^2), e = b_x r0 + h_z r2,
+; and with mag, field_terms: h_z = r2 . m, b_x = sqrt(|m|^2 - h_z^2), e = b_x r0 + h_z r2,
 ;   s += radial(e, b_x, h_z, m), v += e x m / 2.
 ; The terms come in another order than the C++'s, the same integers: each is halved on
 ; its own before the sums. v's last sum is left in r2-r13 for direction_regs, not stored
