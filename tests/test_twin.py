@@ -82,15 +82,18 @@ def test_fidelity_at_every_range(gyro_fs, accel_fs):
 @pytest.mark.host
 @pytest.mark.parametrize("scenario", ["tilted", "thesis", "aerobatic"])
 def test_fidelity_6dof(scenario):
-    """Without the field nothing pulls yaw back in either filter, so differences of the
-    integration add up instead of being corrected: the bounds are looser than 9-DOF's."""
+    """Without the field nothing pulls yaw back in either filter, so any difference of the
+    integration adds up instead of being corrected: kdt's truncation alone (2e-5 at 100 Hz,
+    before its fraction's sigma-delta) put the aerobatic yaw 0.05 deg RMS off. The
+    pitch-80 moments of that run magnify a heading difference in the yaw angle, hence
+    its max."""
     cfg = twin.TwinSettings()
     _, g, a, _ = counts(scenario, 100.0, cfg)
     tw = twin.run(g, a, None, None, DT_US, cfg)
     rs = reference_of(g, a, None, cfg)
     err = axis_errors(tw, rs)
-    assert np.sqrt(np.mean(err**2, axis=0)).max() <= 0.05
-    assert err.max() <= 0.1
+    assert np.sqrt(np.mean(err**2, axis=0)).max() <= 0.01
+    assert err.max() <= 0.05
 
 
 @pytest.mark.host
@@ -245,8 +248,10 @@ def edge_vectors():
     never hold an attitude against that much.) The first part's dt alternates between two
     values, as a board's do, with a third now and then: the dt constants' two slots, flipped
     and replaced. Then the field's length swept from 20 to 2,300 counts (the block shift's
-    byte, 24-bit and bit paths). Last, 1 kHz with the field renewed every tenth sample, as
-    the AK8963's at 100 Hz (the unit vector kept for the same counts: reused, replaced)."""
+    byte, 24-bit and bit paths). Then 1 kHz with the field renewed every tenth sample, as
+    the AK8963's at 100 Hz (the unit vector kept for the same counts: reused, replaced).
+    Last, dt = 3579 us, where kdt is 0xFFFF at +-250 deg/s (its fraction is then 0, as
+    kdt + 1 would not fit)."""
     cfg = twin.TwinSettings(gyro_fs=0)
     _, g, a, m = counts("static", 15.0, cfg, errors=SensorErrors.ideal())
     n = len(g)
@@ -274,6 +279,10 @@ def edge_vectors():
     aa = np.concatenate([aa, a[:len(held)]])
     mm = np.concatenate([mm, held])
     dt = np.concatenate([dt, np.full(len(held), 1000)])
+    gg = np.concatenate([gg, np.tile([3000, -2000, 1000], (50, 1))])  # kdt = 0xFFFF
+    aa = np.concatenate([aa, np.tile(a[0], (50, 1))])
+    mm = np.concatenate([mm, np.tile(m[0], (50, 1))])
+    dt = np.concatenate([dt, np.full(50, 3579)])
     valid = np.ones(len(gg), bool)
     valid[:50] = False  # started without a field: unaligned, then aligned by initialise()
     return gg, aa, mm, valid, dt

@@ -205,6 +205,8 @@ FX_AT(AhrsFxDt, zdt, D_ZDT);
 FX_AT(AhrsFxDt, out_round, D_OUT_ROUND);
 FX_AT(AhrsFxDt, out_shift, D_OUT_SHIFT);
 FX_AT(AhrsFxDt, p_max, D_P_MAX);
+FX_AT(AhrsFxDt, kdt_frac, D_KDT_FRAC);
+FX_AT(AhrsFxDt, kdt_acc, D_KDT_ACC);
 static_assert(sizeof(AhrsFxDt) == DTC_SIZE, "AhrsFxDt size (core/avr/ahrs_fx_avr.h)");
 FX_AT(Work, q, K_Q);
 FX_AT(Work, r, K_R);
@@ -234,7 +236,7 @@ static_assert(F_INIT == kAhrsInitialising && F_MAG_UNUSED == kAhrsMagUnused &&
                   F_DT_CLAMPED == kAhrsDtClamped,
               "the flags of core/avr/ahrs_fx_avr.h");
 #undef FX_AT
-static_assert(sizeof(AhrsFx) == 127, "AhrsFx size (ahrs_fx.h)");
+static_assert(sizeof(AhrsFx) == 131, "AhrsFx size (ahrs_fx.h)");
 static_assert(kFieldMemoDtUs == FIELD_MEMO_DT_US, "core/avr/ahrs_fx_avr.h");
 #endif
 
@@ -326,7 +328,14 @@ FX_INLINE int32_t resid_of(uint16_t ob) { return static_cast<int32_t>(ob) - 0x80
 // (The AVR keeps t + 2^15, whose high word is p and low word the new residue's offset
 // binary; and resid + 2^15 - (uint16) bias, whose borrow is -carry.)
 __attribute__((noinline)) uint8_t increment(AhrsFx* s, Work* k, const int16_t gyro[3]) {
-  const AhrsFxDt& d = s->dtc[s->dt_slot];
+  AhrsFxDt& d = s->dtc[s->dt_slot];
+  // kdt's fraction by sigma-delta: kdt or kdt + 1 this sample, so that the angle
+  // integrates kdt + kdt_frac / 256 (kdt alone, truncated, is 2e-5 short at 100 Hz, a
+  // heading error that nothing but the field corrects: 0.05 deg RMS over the 100 s of
+  // aerobatics in 6-DOF, against 0.004 with the fraction; docs/filter.md)
+  const uint16_t acc = static_cast<uint16_t>(d.kdt_acc + d.kdt_frac);
+  d.kdt_acc = static_cast<uint8_t>(acc);
+  const uint16_t kdt = static_cast<uint16_t>(d.kdt + (acc >> 8));
   uint8_t clamped = 0;
   for (uint8_t i = 0; i < 4; ++i) {
     int32_t t = resid_of(s->p_resid_q16_ob[i]) - mulhi_round_s16_u32(k->u[i], d.bdt);  // (43)
@@ -337,7 +346,7 @@ __attribute__((noinline)) uint8_t increment(AhrsFx* s, Work* k, const int16_t gy
       const int32_t carry = (acc + 32768) >> 16;
       const int16_t rate = sat16(static_cast<int32_t>(gyro[i - 1]) - hi16(bias) + carry);
       s->gyro_resid_q16_ob[i - 1] = resid_ob(acc - carry * 65536L);
-      t += mul_su(rate, d.kdt);  // (12): omega dt / 2, in p units with 16 fraction bits
+      t += mul_su(rate, kdt);  // (12): omega dt / 2, in p units with 16 fraction bits
     }
     int32_t p = (t + 0x8000) >> 16;
     // At most 0.5 rad per axis and step: the first-order step (13) means nothing beyond.
@@ -407,7 +416,12 @@ __attribute__((noinline)) void dt_changed(const AhrsFx* s, AhrsFxDt* d, uint16_t
     top >>= 8;
   }
   for (; top; top >>= 1) ++sh;
-  d->kdt = static_cast<uint16_t>(shr_u32(k0, sh));         // rpc dt / 2 2^S 2^16
+  // rpc dt / 2 2^S 2^24 (k0 < 2^(16 + sh)): kdt, Q16, and its next 8 bits
+  const uint32_t k24 = sh >= 8 ? shr_u32(k0, static_cast<uint8_t>(sh - 8))
+                               : shl_u32(k0, static_cast<uint8_t>(8 - sh));
+  d->kdt = static_cast<uint16_t>(k24 >> 8);
+  d->kdt_frac = d->kdt == 0xFFFFu ? 0 : static_cast<uint8_t>(k24);  // (kdt + 1 must fit)
+  d->kdt_acc = 0x80;
   // beta dt 2^31 -> 2^(31 + 16 - sh) = 2^(S + 17)
   uint32_t bdt = shl_u32(mulhi_u32_u16(s->beta_us_q16, dt), static_cast<uint8_t>(16 - sh));
   // A gain needs no 24 significant bits: in [2^23, 2^24), where the defaults land at 100,

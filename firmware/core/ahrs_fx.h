@@ -66,18 +66,22 @@ struct AhrsFxSettings {
   int32_t declination_deg_q16;
 };
 
-// The constants of one sample interval, from dt alone (ahrs_fx.cpp, dt_changed).
+// The constants of one sample interval, from dt alone (ahrs_fx.cpp, dt_changed), and the
+// one state that goes with them (kdt_acc).
 struct AhrsFxDt {
   uint16_t dt_us;
-  uint16_t kdt;       // gyro count -> p units, Q16
+  uint16_t kdt;       // gyro count -> p units, Q16 (truncated: kdt + kdt_frac / 256 is exact
+                      // to 2^-23)
   uint32_t bdt;       // beta dt 2^(S + 17)
   uint32_t zdt;       // bias gain
   int32_t out_round;  // rounding constant of the shift below
   int8_t out_shift;   // S - 15
   int16_t p_max;      // 0.5 rad in p units (or the int16 limit)
+  uint8_t kdt_frac;   // kdt's next 8 bits, /256
+  uint8_t kdt_acc;    // their sigma-delta: a sample uses kdt + the carry of kdt_acc + kdt_frac
 };
 
-// The whole filter state; the caller owns it (127 bytes on AVR).
+// The whole filter state; the caller owns it (131 bytes on AVR).
 struct AhrsFx {
   int32_t q_q30[4];
   int32_t gyro_bias_q16[3];

@@ -1655,6 +1655,9 @@ pstep_sub:
 ; FUSE_ACCEL bits r18, the dt constants r16:r17) -> r24:
 ; the bias update (47), (48) when zeta is on and there is a gradient, then increment():
 ; returns 1 when p was clamped.
+.if D_KDT_FRAC != D_P_MAX + 2 || D_KDT_ACC != D_KDT_FRAC + 1 || D_BDT != D_KDT + 2
+.error "increment_body reads p_max, kdt_frac, kdt_acc in a row, and kdt then bdt"
+.endif
 .type increment_body, @function
 increment_body:
   clr   ZERO
@@ -1687,10 +1690,18 @@ increment_body:
   movw  r26, r8
   adiw  r26, D_P_MAX
   ld    r16, X+
-  ld    r17, X
-  sbiw  r26, D_P_MAX + 1 - D_KDT
-  ld    r8, X+                  ; kdt
+  ld    r17, X+
+  ld    r18, X+                 ; kdt_frac
+  ld    r19, X                  ; kdt_acc += kdt_frac: its carry is this sample's + 1
+  add   r19, r18
+  st    X, r19
+  clr   r18                     ; (keeps C)
+  adc   r18, ZERO
+  sbiw  r26, D_KDT_ACC - D_KDT
+  ld    r8, X+                  ; kdt (+ that carry)
   ld    r9, X+
+  add   r8, r18
+  adc   r9, ZERO
   ld    r10, X+                 ; bdt (D_BDT = D_KDT + 2)
   ld    r11, X+
   ld    r12, X+
@@ -2399,9 +2410,11 @@ fx_avr_dt_changed:
   ldi   r21, 15
   sub   r21, r20
   std   Y+D_OUT_SHIFT, r21  ; out_shift = 15 - sh
-4:                              ; kdt = k0 >> sh, whole bytes first
+  clr   r21                     ; kdt = k0 >> sh, whole bytes first, and its next 8 bits
+4:                              ; (k0 2^8 >> sh) in r21
   cpi   r20, 8
   brlo  5f
+  mov   r21, r24
   mov   r24, r25
   mov   r25, r26
   mov   r26, r27
@@ -2413,11 +2426,21 @@ fx_avr_dt_changed:
   lsr   r26
   ror   r25
   ror   r24
+  ror   r21
   dec   r20
   rjmp  5b
 6:
   std   Y+D_KDT, r24
   std   Y+D_KDT+1, r25
+  mov   r20, r24                ; kdt_frac: 0 when kdt = 0xFFFF (kdt + 1 must fit)
+  and   r20, r25
+  cpi   r20, 0xFF
+  brne  61f
+  clr   r21
+61:
+  std   Y+D_KDT_FRAC, r21
+  ldi   r20, 0x80
+  std   Y+D_KDT_ACC, r20        ; kdt_acc
   MULHI_DT S_BETA_US    ; bdt = (beta_us dt >> 16) << (16 - sh), mod 2^32
   ldd   r20, Y+D_OUT_SHIFT
   inc   r20                     ; 16 - sh

@@ -17,10 +17,10 @@
 #define S_BETA_US 64     // uint32_t beta_us_q16
 #define S_ZETA_US 68     // uint32_t zeta_us_q16
 #define S_DTC 76        // AhrsFxDt dtc[2]
-#define DTC_SIZE 19
-#define S_DT_SLOT 114    // uint8_t dt_slot
-#define S_MAG_IN 115     // int16_t mag_in[3]
-#define S_MAG_UNIT 121   // int16_t mag_unit_q15[3]
+#define DTC_SIZE 21
+#define S_DT_SLOT 118    // uint8_t dt_slot
+#define S_MAG_IN 119     // int16_t mag_in[3]
+#define S_MAG_UNIT 125   // int16_t mag_unit_q15[3]
 // dt below which the field's unit vector is kept (kFieldMemoDtUs, ahrs_fx.cpp): a
 // multiple of 256, so that the high byte alone decides
 #define FIELD_MEMO_DT_US 0x2300
@@ -32,6 +32,8 @@
 #define D_OUT_ROUND 12   // int32_t out_round
 #define D_OUT_SHIFT 16   // int8_t out_shift
 #define D_P_MAX 17       // int16_t p_max
+#define D_KDT_FRAC 19    // uint8_t kdt_frac
+#define D_KDT_ACC 20     // uint8_t kdt_acc
 
 // fx::ImuRaw
 #define RAW_GYRO 0      // int16_t gyro[3]
