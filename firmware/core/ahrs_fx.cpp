@@ -6,7 +6,8 @@
 //   h_z = (R m)_z, b = (b_x, 0, h_z), e_b = R^T b               field: (45), (46), (29)
 //     b_x = sqrt(|m|^2 - h_z^2), the report's sqrt(h_x^2 + h_y^2) for an orthonormal R
 //   J^T f = 2 q (x) (s, v)                                     the gradient (34), with
-//     v = e_g x a + e_b x m,  s = (e_g - d).(e_g - a) + (e_b - b).(e_b - m)
+//     v = e_g x a + e_b x m,  s = (e_g - d).(e_g - a) + (e_b - b).(e_b - m), in its first
+//     order (a_z - e_g,z) + b.(m - e_b)
 //   u = (s, v) / |(s, v)|: q_dot_eps = q (x) u                 (44)
 //   omega_eps = 2 v/|(s, v)| = 2 u_v; bias += zeta omega_eps dt (47), (48)
 //   omega_c = omega - bias                                     (49)
@@ -65,10 +66,6 @@ FX_INLINE int32_t twice(int32_t x) { return x * 2; }  // (a shift; << of a negat
 FX_INLINE int32_t half(int32_t x) { return x >> 1; }
 FX_INLINE uint32_t abs32(int32_t v) {
   return v < 0 ? 0u - static_cast<uint32_t>(v) : static_cast<uint32_t>(v);
-}
-// (a - b) / 2 of two Q15 numbers as Q14, in int32 (on AVR an int is 16 bits).
-FX_INLINE int16_t diff_q14(int16_t a, int16_t b) {
-  return static_cast<int16_t>((static_cast<int32_t>(a) - b) >> 1);
 }
 
 // A Q15 unit vector from an int16 vector of n components whose largest magnitude is in
@@ -184,7 +181,7 @@ struct Work {
   int16_t m[3];  // measured field direction, Q15
   int16_t e[3];  // e_b = R^T b, Q15
   int32_t v[3];  // e_g x a + e_b x m, Q29
-  int32_t s;     // (e_g - d).f_g + (e_b - b).f_b, Q27
+  int32_t s;     // (a_z - e_g,z) + b.(m - e_b): the radial terms' first order, Q27
 };
 
 #if defined(__AVR__)
@@ -287,18 +284,9 @@ __attribute__((noinline)) void cross_into(int32_t* v, const int16_t* c, const in
   }
 }
 
-// (c - ref) . (c - meas) / 2 with ref = (r0, 0, r2), from Q14 halves: Q27.
-__attribute__((noinline)) int32_t radial_term(const int16_t* c, int16_t r0, int16_t r2,
-                                              const int16_t* meas) {
-  int16_t d[3], f[3];
-  d[0] = diff_q14(c[0], r0);
-  d[1] = static_cast<int16_t>(c[1] >> 1);
-  d[2] = diff_q14(c[2], r2);
-  for (uint8_t i = 0; i < 3; ++i) f[i] = diff_q14(c[i], meas[i]);
-  return half(dot3(d, f));
-}
-
-// The field terms: (45), (46), (29), adding e_b x m to v and (e_b - b).(e_b - m) to s.
+// The field terms: (45), (46), (29), adding e_b x m to v and the radial term
+// (e_b - b).(e_b - m) to s, in its first order b.(m - e_b) (Q30 >> 3: Q27; see s in
+// ahrs_fx_update; the differences saturate to int16, which only an absurd state reaches).
 // b_x = sqrt(|m|^2 - h_z^2), which equals the report's sqrt(h_x^2 + h_y^2) for an
 // orthonormal R and needs neither h_x, h_y nor R's row 1 (9 products fewer). The Q15 R is
 // orthonormal to ~2^-15 only, which moves the static pitch by ~0.002 deg against the
@@ -313,7 +301,9 @@ __attribute__((noinline)) void field_terms(Work* k) {
   const int16_t bx = bxu > 32767u ? static_cast<int16_t>(32767) : static_cast<int16_t>(bxu);
   for (uint8_t i = 0; i < 3; ++i) k->e[i] = q30_to_q15(mac2(bx, k->r[i], hz, g[i]));
   cross_into(k->v, k->e, k->m, true);
-  k->s += radial_term(k->e, bx, hz, k->m);  // both Q27
+  const int16_t dx = sat16(static_cast<int32_t>(k->m[0]) - k->e[0]);
+  const int16_t dz = sat16(static_cast<int32_t>(k->m[2]) - k->e[2]);
+  k->s += mac2(bx, dx, hz, dz) >> 3;  // |b| |(dx, dz)| < 2^30.5: no overflow
 }
 
 #endif
@@ -643,7 +633,12 @@ uint8_t ahrs_fx_update(AhrsFx* s, const ImuRaw& raw, uint32_t dt_us) {
     rotation_rows(&k, mag_ok ? kRowsField : kRowsGravity);  // (25): e_g = row 2
     if (mag_ok) field_unit(s, raw.mag, dt, k.m);  // (28)
     cross_into(k.v, k.r + 6, k.a, false);         // v = e_g x a
-    k.s = radial_term(k.r + 6, 0, 32767, k.a);    // (e_g - d).(e_g - a)
+    // s: the radial terms (e_g - d).(e_g - a) + (e_b - b).(e_b - m) in their first order,
+    // (a_z - e_g,z) + b.(m - e_b), Q27. Each drops (|e|^2 - e.x) ~ |e - x|^2 / 2, of the
+    // second order in the angle between e and the measurement x (|e| = |x| = 1, and
+    // |e_b| = |b| = |m|): s only scales the correction (u_v = v / |(s, v)|), never turns
+    // it (docs/filter.md).
+    k.s = (static_cast<int32_t>(k.a[2]) - k.r[8]) * 4096L;
     if (mag_ok) field_terms(&k);                  // (45), (46), (29)
     int32_t sd = k.s;  // Q27 -> Q29, saturated (|s| <= 8 only in absurd states)
     if (sd > (1L << 29) - 1) sd = (1L << 29) - 1;

@@ -1030,19 +1030,6 @@ unit3_body:
   ret
 .size unit3_body, .-unit3_body
 
-; a = diff_q14 of the int16 a and b = ((int32) a - b) >> 1, from a and b with bit 15
-; flipped (x + 2^15, offset binary): their 16-bit difference is a - b's, and its borrow
-; is the sign of a - b, which ROR shifts back in.
-.macro DIFFQ14F al, ah, bl, bh
-  sub   \al, \bl
-  sbc   \ah, \bh
-  ror   \ah
-  ror   \al
-.endm
-; x (in r16-r31) += 2^15 mod 2^16: bit 15 flipped
-.macro FLIP15 xh
-  subi  \xh, 0x80
-.endm
 
 ; the int32 at Z+off = acc / 2 (floor), or += it
 .macro HALF_ST a0, a1, a2, a3, off
@@ -1098,48 +1085,6 @@ cross_sub:
   ret
 .size cross_sub, .-cross_sub
 
-; radial_term: r2-r5 = (sum d_i f_i) / 2 (floor), d = (diff_q14(c0, ref0), c1 >> 1,
-; diff_q14(c2, ref2)), f_i = diff_q14(c_i, meas_i); Z = c, X = meas, ref0 r22:r23,
-; ref2 r24:r25, both with bit 15 flipped (FLIP15). Clobbers r16-r21, Z, X.
-.type radial_sub, @function
-radial_sub:
-  ld    r16, Z+
-  ld    r17, Z+
-  FLIP15 r17
-  movw  r18, r16
-  ld    r20, X+
-  ld    r21, X+
-  FLIP15 r21
-  DIFFQ14F r16, r17, r22, r23
-  DIFFQ14F r18, r19, r20, r21
-  MULSS r2, r3, r4, r5, r16, r17, r18, r19
-  ld    r16, Z+
-  ld    r17, Z+
-  movw  r18, r16
-  FLIP15 r19
-  ld    r20, X+
-  ld    r21, X+
-  FLIP15 r21
-  asr   r17
-  ror   r16
-  DIFFQ14F r18, r19, r20, r21
-  MACC  r2, r3, r4, r5, r16, r17, r18, r19
-  ld    r16, Z+
-  ld    r17, Z+
-  FLIP15 r17
-  movw  r18, r16
-  ld    r20, X+
-  ld    r21, X+
-  FLIP15 r21
-  DIFFQ14F r16, r17, r24, r25
-  DIFFQ14F r18, r19, r20, r21
-  MACC  r2, r3, r4, r5, r16, r17, r18, r19
-  asr   r5
-  ror   r4
-  ror   r3
-  ror   r2
-  ret
-.size radial_sub, .-radial_sub
 
 ; r2-r5 = row . m, Z = row (advanced by 6), m in r16-r21
 .type row3_sub, @function
@@ -1320,9 +1265,9 @@ e_row:
 
 ; gradient_body (k r24:r25, mag r22): the gradient terms of ahrs_fx_update, then on into
 ; direction_regs (u):
-;   s = radial(e_g, 0, 32767, a), v = e_g x a / 2            (radial_term, cross_into)
+;   s = (a_z - e_g,z) 2^12, v = e_g x a / 2                  (ahrs_fx_update, cross_into)
 ; and with mag, field_terms: h_z = r2 . m, b_x = sqrt(|m|^2 - h_z^2), e = b_x r0 + h_z r2,
-;   s += radial(e, b_x, h_z, m), v += e x m / 2.
+;   s += (b_x sat16(m_x - e_x) + h_z sat16(m_z - e_z)) >> 3, v += e x m / 2.
 ; The terms come in another order than the C++'s, the same integers: each is halved on
 ; its own before the sums. v's last sum is left in r2-r13 for direction_regs, not stored
 ; (k->v keeps e_g x a / 2).
@@ -1331,13 +1276,25 @@ gradient_body:
   clr   ZERO
   movw  r28, r24                ; Y = k
   mov   r14, r22
-  ZK    K_R+12
-  XK    K_A
-  ldi   r22, 0
-  ldi   r23, 0x80               ; 0 and 32767, bit 15 flipped
+  ldd   r3, Y+K_A+4             ; a_z - e_g,z: 17 bits, the sign S
+  ldd   r4, Y+K_A+5
+  ldd   r0, Y+K_R+16
+  sub   r3, r0
+  ldd   r0, Y+K_R+17
+  sbc   r4, r0
+  ldi   r24, 0                  ; (LDI keeps S)
+  brge  3f
   ldi   r24, 0xFF
-  ldi   r25, 0xFF
-  rcall radial_sub
+3:
+  mov   r5, r24
+  clr   r2
+  ldi   r24, 4                  ; << 12: a byte, then 4 bits
+4:
+  lsl   r3
+  rol   r4
+  rol   r5
+  dec   r24
+  brne  4b
   ZK    K_S
   std   Z+0, r2
   std   Z+1, r3
@@ -1389,14 +1346,32 @@ gradient_body:
   rcall e_row
   rcall e_row
   sbiw  r28, 6
-  ; s += radial(e, bx, hz, m)
-  ZK    K_E
-  XK    K_M
-  movw  r22, r12
-  movw  r24, r10
-  FLIP15 r23
-  FLIP15 r25
-  rcall radial_sub
+  ; s += (bx sat16(m_x - e_x) + hz sat16(m_z - e_z)) >> 3
+  ldd   r16, Y+K_M+0
+  ldd   r17, Y+K_M+1
+  ldd   r0, Y+K_E+0
+  sub   r16, r0
+  ldd   r0, Y+K_E+1
+  sbc   r17, r0
+  brvc  5f
+  rcall sat16_sub
+5:
+  movw  r18, r12
+  MULSS r2, r3, r4, r5, r16, r17, r18, r19
+  ldd   r16, Y+K_M+4
+  ldd   r17, Y+K_M+5
+  ldd   r0, Y+K_E+4
+  sub   r16, r0
+  ldd   r0, Y+K_E+5
+  sbc   r17, r0
+  brvc  6f
+  rcall sat16_sub
+6:
+  movw  r18, r10
+  MACC  r2, r3, r4, r5, r16, r17, r18, r19
+  ASR32 r2, r3, r4, r5
+  ASR32 r2, r3, r4, r5
+  ASR32 r2, r3, r4, r5
   ZK    K_S
   ldd   r0, Z+0
   add   r2, r0
