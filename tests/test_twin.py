@@ -319,6 +319,18 @@ def test_avr_and_twin_agree_with_the_field_along_gravity(emulator, board):
         assert np.array_equal(getattr(avr, field), getattr(host, field)), field
 
 
+def test_avr_and_twin_agree_with_a_small_beta_at_1khz(emulator, board):
+    """beta_q16 = 200 at 1 kHz: bdt = 0x199900, below the range that dt_changed rounds to
+    a multiple of 2^16, with its low byte 0 (inc_t_sub's fast path must not take it)."""
+    settings = twin.TwinSettings(beta_q16=200)
+    _, g, a, m = counts("thesis", 0.5, settings)
+    dt = np.full(len(g), 1000)
+    avr = twin.run_on_avr(g, a, m, None, dt, settings, board=board)
+    host = twin.run(g, a, m, None, dt, settings)
+    for field in ("q_q30", "ypr_deg_q16", "flags", "gyro_bias_q16"):
+        assert np.array_equal(getattr(avr, field), getattr(host, field)), field
+
+
 def test_avr_core_functions_agree_bit_for_bit(emulator, board):
     rng = np.random.default_rng(12)
     n = 4000

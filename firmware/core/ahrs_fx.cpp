@@ -416,9 +416,10 @@ __attribute__((noinline)) void dt_changed(const AhrsFx* s, AhrsFxDt* d, uint16_t
   uint32_t bdt = shl_u32(mulhi_u32_u16(s->beta_us_q16, dt), static_cast<uint8_t>(16 - sh));
   // A gain needs no 24 significant bits: in [2^23, 2^24), where the defaults land at 100,
   // 125, 200, 250, 500 and 1000 Hz (not at 333 or 167 Hz: bdt spans an octave with kdt),
-  // bdt is rounded to a multiple of 256 (a relative change below 2^-16), so that the AVR
-  // multiplies u by its middle word alone (mulhi_round_sub)
-  if (bdt >= (1ul << 23) && bdt < (1ul << 24)) bdt = (bdt + 128u) & ~static_cast<uint32_t>(0xFF);
+  // bdt is rounded to a multiple of 2^16 (8 significant bits, a relative change below
+  // 2^-8, which leaves the fidelity as it was: docs/filter.md), so that u bdt / 2^16 is
+  // u times bdt's third byte, exact, and the AVR's product is 16 x 8 (inc_t_sub)
+  if (bdt >= (1ul << 23) && bdt < (1ul << 24)) bdt = (bdt + 0x8000u) & ~static_cast<uint32_t>(0xFFFF);
   d->bdt = bdt;
   d->zdt = mulhi_u32_u16(s->zeta_us_q16, dt);
   const int8_t out_shift = static_cast<int8_t>(15 - static_cast<int8_t>(sh));

@@ -1491,26 +1491,28 @@ bias_sub:
 .size bias_sub, .-bias_sub
 
 ; r2-r5 = r2:r3 (zero-extended) - mulhi_round_s16_u32(r16:r17, r10-r13): (43)'s
-; t + 2^15 = resid_ob - round(u bdt / 2^16). With bdt's outer bytes 0 (its usual form,
-; dt_changed), P = u b[1..2] and round(P / 2^8) = (P >> 8) + bit 7 of P, that bit taken
-; as the borrow of the first subtraction. Clobbers r18-r25.
+; t + 2^15 = resid_ob - round(u bdt / 2^16). With bdt = b2 2^16 (its usual form,
+; dt_changed), that is u b2 exactly: u_lo b2, then u_hi b2 2^8, subtracted as they come.
+; Clobbers r18-r25.
 .type inc_t_sub, @function
 inc_t_sub:
   cp    r10, ZERO
+  cpc   r11, ZERO
   cpc   r13, ZERO
   brne  1f
-  mov   r18, r11
-  mov   r19, r12
-  MULSU16 r20, r21, r22, r23, r16, r17, r18, r19    ; P = u b[1..2]
-  lsl   r20
-  sbc   r2, r21
-  sbc   r3, r22
-  mov   r4, ZERO
-  sbc   r4, r23
-  mov   r5, ZERO
+  clr   r4
+  clr   r5
+  mul   r16, r12                ; u_lo b2
+  sub   r2, r0
+  sbc   r3, r1
+  sbc   r4, ZERO
   sbc   r5, ZERO
-  sbrc  r23, 7
-  inc   r5                                          ; (P >> 8 sign-extended)
+  mov   r18, r12
+  mulsu r17, r18                ; u_hi b2, signed: C its sign
+  sbc   r24, r24
+  sub   r3, r0
+  sbc   r4, r1
+  sbc   r5, r24
   ret
 1:
   push  r2
@@ -2435,15 +2437,15 @@ fx_avr_dt_changed:
   dec   r20
   rjmp  8b
 9:
-  tst   r27                     ; in [2^23, 2^24): rounded to a multiple of 256
+  tst   r27                     ; in [2^23, 2^24): rounded to a multiple of 2^16
   brne  13f
   sbrs  r26, 7
   rjmp  13f
-  subi  r24, 0x80
-  sbci  r25, 0xFF
+  subi  r25, 0x80
   sbci  r26, 0xFF
-  sbci  r27, 0xFF               ; (+ 128, as - 0xFFFFFF80)
+  sbci  r27, 0xFF               ; (+ 2^15, as - 0xFFFF8000)
   clr   r24
+  clr   r25
 13:
   ST32  D_BDT
   MULHI_DT S_ZETA_US    ; zdt
