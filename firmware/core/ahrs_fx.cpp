@@ -103,7 +103,8 @@ bool unit3(const int16_t in[3], bool negate, int16_t out[3]) {
 #endif
 }
 
-// q / |q| for |q| near 1: |q|^2 from the high (Q14) and low words, then one step of
+// q / |q| for |q| near 1: |q|^2 from the high (Q14) words and the low words' high bytes,
+// then one step of
 // 1/sqrt(1 + e) = 1 - e/2 + 3e^2/8, applied as q += h c. Larger |e| (steps of more than
 // ~0.06 rad) first scale by the reciprocal square root of |q|^2.
 void normalize_q(int32_t q[4]) {
@@ -115,11 +116,12 @@ void normalize_q(int32_t q[4]) {
     for (uint8_t i = 0; i < 4; ++i) h[i] = hi16(q[i] + 0x8000);
     const int32_t n28 = dot4(h, h);
 #if !defined(__AVR__)
-    int16_t l[4];
+    int16_t l8[4];  // the low words' high bytes (floor(l / 2^8): at most 2^-21 of e)
     for (uint8_t i = 0; i < 4; ++i) {
-      l[i] = static_cast<int16_t>(q[i] - static_cast<int32_t>(h[i]) * 65536L);
+      const int32_t l = q[i] - static_cast<int32_t>(h[i]) * 65536L;
+      l8[i] = static_cast<int16_t>(l >> 8);
     }
-    const int32_t e = n28 + shr15(dot4(h, l)) - (1L << 28);  // |q|^2 - 1, Q28
+    const int32_t e = n28 + (dot4(h, l8) >> 7) - (1L << 28);  // |q|^2 - 1, Q28
     if (e >= -(1L << 20) && e <= (1L << 20)) {              // |e| <= 2^-8
       const int32_t e31 = e * 8;                             // e in Q31
       const int16_t e16 = hi16(e31 * 2 + 0x8000);            // e in Q16

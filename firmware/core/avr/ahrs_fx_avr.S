@@ -113,7 +113,8 @@
 .endm
 
 ; From the int32 q in a0-a3: h = hi16(q + 0x8000) into r16:r17, l = its low word into
-; r18:r19; n28 (r20-r23) += h h, hl (r28-r31) += h l (or = with FIRST). Clobbers r14.
+; r18:r19; n28 (r20-r23) += h h, hl (r29-r31, 24 bits) += h l8, l8 = l's high byte (or
+; = with FIRST). Clobbers r14.
 .macro SPLIT a0, a1, a2, a3, first
   movw  r18, \a0
   movw  r16, \a2
@@ -123,11 +124,20 @@
   adc   r17, ZERO
 .if \first
   SQSS  r20, r21, r22, r23, r16, r17
-  MULSS r28, r29, r30, r31, r16, r17, r18, r19
+  muls  r17, r19                ; h_hi l8
+  movw  r30, r0
+  clr   r29
 .else
   SQACC r20, r21, r22, r23, r16, r17
-  MACC  r28, r29, r30, r31, r16, r17, r18, r19
+  muls  r17, r19
+  add   r30, r0
+  adc   r31, r1
 .endif
+  mulsu r19, r16                ; l8 h_lo: C its sign
+  sbc   r31, ZERO
+  add   r29, r0
+  adc   r30, r1
+  adc   r31, ZERO
 .endm
 
 ; The int32 at Y += (h c + 0x80) >> 8, h in r16:r17, c in r18:r19, and its q30_to_q15 to
@@ -326,7 +336,7 @@ integrate_body:
 ; (then 0, with s->q_q15 made too: q is always s->q_q30, at s), else 1 with q as it was.
 .type renorm_body, @function
 renorm_body:
-  ; |q|^2 - 1 = sum h^2 + (sum h l) / 2^15 - 1 (Q28): n28 in r20-r23, hl in r28-r31 (Y
+  ; |q|^2 - 1 = sum h^2 + (sum h l8) / 2^7 - 1 (Q28): n28 in r20-r23, hl in r29-r31 (Y
   ; saved), the components last to first (the sums are the same); the h kept for the
   ; correction: h0 r10:r11, h1 r12:r13, h2 r22:r23 (on the stack meanwhile), h3 r24:r25
   push  r28
@@ -340,7 +350,7 @@ renorm_body:
   movw  r12, r16                ; h1
   SPLIT r2, r3, r4, r5, 0
   movw  r10, r16                ; h0
-  ; e = n28 + floor(hl / 2^15) - 2^28, in r2-r5
+  ; e = n28 + floor(hl / 2^7) - 2^28, in r2-r5 (hl 2^8 / 2^15, its bytes moved up one)
   lsl   r29
   rol   r30
   rol   r31
