@@ -33,8 +33,10 @@ def test_bench_uno_json(emulator, monkeypatch):
     assert all(t["dropped"] == 0 for t in r["rate_trials"] if t["sustained"])
     t100 = r["rate_trials"][0]
     assert t100["rate_hz"] == 100 and t100["sustained"] and t100["settings_via"]
-    # the filter really runs (a rejected accelerometer would make updates ~500 cycles)
-    assert t100["update_cycles"]["median"] > 5000 and t100["filter_flags"][0] == 0
+    # the filter really runs, as in the benchmark's call of it (a rejected accelerometer
+    # would make updates ~500 cycles)
+    assert t100["update_cycles"]["median"] > 0.8 * r["cycles"]["update9"]["median"]
+    assert t100["filter_flags"][0] == 0
     assert 0 < r["cpu_share_100hz"] < 1
     # awake: the sample, the interrupts and the loop's checks, more than the sample alone
     for t in r["rate_trials"]:
