@@ -1281,6 +1281,18 @@ e_row:
 ; The terms come in another order than the C++'s, the same integers: each is halved on
 ; its own before the sums. v's last sum is left in r2-r13 for direction_regs, not stored
 ; (k->v keeps e_g x a / 2).
+; r16:r17 = sat16(k->m[i] - k->e[i]) (Y = k): V says the 16-bit difference overflowed
+.macro M_MINUS_E i
+  ldd   r16, Y+K_M+2*\i
+  ldd   r17, Y+K_M+2*\i+1
+  ldd   r0, Y+K_E+2*\i
+  sub   r16, r0
+  ldd   r0, Y+K_E+2*\i+1
+  sbc   r17, r0
+  brvc  77f
+  rcall sat16_sub
+77:
+.endm
 .type gradient_body, @function
 gradient_body:
   clr   ZERO
@@ -1357,26 +1369,10 @@ gradient_body:
   rcall e_row
   sbiw  r28, 6
   ; s += (bx sat16(m_x - e_x) + hz sat16(m_z - e_z)) >> 3
-  ldd   r16, Y+K_M+0
-  ldd   r17, Y+K_M+1
-  ldd   r0, Y+K_E+0
-  sub   r16, r0
-  ldd   r0, Y+K_E+1
-  sbc   r17, r0
-  brvc  5f
-  rcall sat16_sub
-5:
+  M_MINUS_E 0
   movw  r18, r12
   MULSS r2, r3, r4, r5, r16, r17, r18, r19
-  ldd   r16, Y+K_M+4
-  ldd   r17, Y+K_M+5
-  ldd   r0, Y+K_E+4
-  sub   r16, r0
-  ldd   r0, Y+K_E+5
-  sbc   r17, r0
-  brvc  6f
-  rcall sat16_sub
-6:
+  M_MINUS_E 2
   movw  r18, r10
   MACC  r2, r3, r4, r5, r16, r17, r18, r19
   ASR32 r2, r3, r4, r5
