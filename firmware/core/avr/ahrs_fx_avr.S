@@ -1498,14 +1498,9 @@ bias_sub:
 
 ; r2-r5 = r2:r3 (zero-extended) - mulhi_round_s16_u32(r16:r17, r10-r13): (43)'s
 ; t + 2^15 = resid_ob - round(u bdt / 2^16). With bdt = b2 2^16 (its usual form,
-; dt_changed), that is u b2 exactly: u_lo b2, then u_hi b2 2^8, subtracted as they come.
-; Clobbers r18-r25.
-.type inc_t_sub, @function
-inc_t_sub:
-  cp    r10, ZERO
-  cpc   r11, ZERO
-  cpc   r13, ZERO
-  brne  1f
+; dt_changed; increment_body sets T for it), that is u b2 exactly: u_lo b2, then u_hi b2
+; 2^8, subtracted as they come (INC_T_B2, in line); else inc_t_sub. Clobbers r18-r25.
+.macro INC_T_B2
   clr   r4
   clr   r5
   mul   r16, r12                ; u_lo b2
@@ -1519,8 +1514,9 @@ inc_t_sub:
   sub   r3, r0
   sbc   r4, r1
   sbc   r5, r24
-  ret
-1:
+.endm
+.type inc_t_sub, @function
+inc_t_sub:
   push  r2
   push  r3
   rcall mulhi_round_sub                             ; r22-r25 = u bdt
@@ -1543,7 +1539,12 @@ inc_t_sub:
   ldd   r17, Z+K_U+2*\i+1
   ldd   r2, Y+S_PRESID+2*\i
   ldd   r3, Y+S_PRESID+2*\i+1
-  rcall inc_t_sub                                   ; t + 2^15 = resid_ob - u bdt   (43)
+  brtc  70f                                         ; t + 2^15 = resid_ob - u bdt   (43)
+  INC_T_B2
+  rjmp  71f
+70:
+  rcall inc_t_sub
+71:
 .if \gyro
   ; (49): rate = gyro - bias, to whole counts with the residue carried: the borrow of
   ; resid_ob - (uint16) bias is -carry, and its 16 bits the new resid_ob
@@ -1571,7 +1572,7 @@ inc_t_sub:
   adc   r4, r22
   adc   r5, r23
 .endif
-  rcall pstep_sub
+  PSTEP
   std   Z+K_P+2*\i, r24
   std   Z+K_P+2*\i+1, r25
   std   Y+S_PRESID+2*\i, r2
@@ -1593,46 +1594,50 @@ sat16_sub:
 
 ; From t + 2^15 (r2-r5): p = its high word (round(t / 2^16)) clamped to +-p_max (r14 |= 1
 ; then) into r24:r25; the new residue's offset binary into r2:r3. Unclamped, that is the
-; low word as it is; clamped, t + 2^15 - p 2^16 when its high word is 0 (the residue fits
-; int16), else 0x8000 (a residue of 0).
-.type pstep_sub, @function
-pstep_sub:
+; low word as it is (PSTEP's tests, in line); clamped (pstep_hi, pstep_lo), t + 2^15 -
+; p 2^16 when its high word is 0 (the residue fits int16), else 0x8000 (a residue of 0).
+.macro PSTEP
   movw  r24, r4
   sbrc  r25, 7
-  rjmp  1f
+  rjmp  75f
   cp    r24, r6
   cpc   r25, r7
-  brge  2f                      ; p >= p_max
-  ret
-1:
+  brlt  77f
+  rcall pstep_hi                ; p >= p_max
+  rjmp  77f
+75:
   movw  r20, r24
   add   r20, r6
   adc   r21, r7                 ; p + p_max: -p_max < p < 0 keeps it in int16
-  brmi  3f
+  brmi  76f
   or    r20, r21
-  breq  3f                      ; p <= -p_max
-  ret
-2:
+  brne  77f
+76:
+  rcall pstep_lo                ; p <= -p_max
+77:
+.endm
+.type pstep_hi, @function
+pstep_hi:
   movw  r24, r6                 ; p_max
-  rjmp  4f
-3:
+  rjmp  1f
+pstep_lo:
   clr   r24
   clr   r25
   sub   r24, r6
   sbc   r25, r7                 ; -p_max
-4:
+1:
   ldi   r20, 1
   or    r14, r20
   sub   r4, r24
   sbc   r5, r25                 ; the high word of t + 2^15 - p 2^16
   or    r4, r5
-  breq  5f
+  breq  2f
   clr   r2                      ; the residue does not fit: 0
   ldi   r20, 0x80
   mov   r3, r20
-5:
+2:
   ret
-.size pstep_sub, .-pstep_sub
+.size pstep_hi, .-pstep_hi
 
 ; increment_body (s r24:r25, k r22:r23, gyro r20:r21, the mode's FUSE_ZETA and
 ; FUSE_ACCEL bits r18, the dt constants r16:r17) -> r24:
@@ -1692,6 +1697,13 @@ increment_body:
   movw  r26, r6                 ; X = gyro
   movw  r6, r16                 ; p_max
   clr   r14
+  clt                           ; T: bdt = b2 2^16, for INC_T_B2
+  cp    r10, ZERO
+  cpc   r11, ZERO
+  cpc   r13, ZERO
+  brne  4f
+  set
+4:
   INC_STEP 0, 0
   INC_STEP 1, 1
   INC_STEP 2, 1
