@@ -88,7 +88,7 @@ uint8_t fx_avr_unit3(const int16_t in[3], uint8_t negate, int16_t out[3]);
 // current slot's, unless initialising); the sample's flags, then initialise() when it must
 // run (fx_fuse_cold, nothing else done), else the stages: the Q15 q; with the
 // accelerometer accepted unit3(accel), rotation_rows, with a field unit3(mag), the
-// gradient terms (cross_into, radial_term, field_terms) and u (normalize_n,
+// gradient terms (cross_into, s, field_terms) and u (normalize_n,
 // unit_from_normalized); the bias update with zeta on, increment and integrate, and
 // normalize_q (fx_fuse_slow) when the step was too large for the series. Sets s->flags and
 // returns them.
