@@ -643,10 +643,9 @@ uint8_t ahrs_fx_update(AhrsFx* s, const ImuRaw& raw, uint32_t dt_us) {
     // it (docs/filter.md).
     k.s = (static_cast<int32_t>(k.a[2]) - k.r[8]) * 4096L;
     if (mag_ok) field_terms(&k);                  // (45), (46), (29)
-    int32_t sd = k.s;  // Q27 -> Q29, saturated (|s| <= 8 only in absurd states)
-    if (sd > (1L << 29) - 1) sd = (1L << 29) - 1;
-    if (sd < -(1L << 29)) sd = -(1L << 29);
-    const int32_t g32[4] = {twice(twice(sd)), k.v[0], k.v[1], k.v[2]};
+    // Q27 -> Q29 needs no saturation: |a_z - e_g,z| < 2, and |b.(m - e_b)| < sqrt(2) since
+    // |b| <= |m| and the differences are saturated, so |s| < 3.5 and 4 s fits int32
+    const int32_t g32[4] = {twice(twice(k.s)), k.v[0], k.v[1], k.v[2]};
     int16_t gs[4];
     if (normalize_n(g32, 4, gs) != kNoExponent) unit_from_normalized(gs, 4, k.u);  // (44)
   }

@@ -1760,8 +1760,7 @@ increment_body:
 .endm
 
 ; direction_regs (Y = k, v0 r2-r5, v1 r6-r9, v2 r10-r13, from gradient_body): (44)
-; u = (s, v) / |(s, v)| as in ahrs_fx_update: s (Q27, k->s) saturated to the Q29 range and
-; times 4, normalize_n of (4 s, v), then unit_tail into u. u = 0 when (s, v) = 0. All four
+; u = (s, v) / |(s, v)| as in ahrs_fx_update: s (Q27, k->s) times 4, normalize_n of (4 s, v), then unit_tail into u. u = 0 when (s, v) = 0. All four
 ; values stay in registers: 4 s in r16-r19, v0 r20-r23, v1 r24-r27, v2 r2-r5; the words g
 ; into r6-r13.
 .type direction_regs, @function
@@ -1776,24 +1775,7 @@ direction_regs:
   ldd   r16, Y+K_S-K_V
   ldd   r17, Y+K_S-K_V+1
   ldd   r18, Y+K_S-K_V+2
-  ldd   r19, Y+K_S-K_V+3
-  cpi   r19, 0x20
-  brlo  2f
-  cpi   r19, 0xE0
-  brsh  2f
-  sbrc  r19, 7
-  rjmp  1f
-  ldi   r16, 0xFF               ; >= 2^29: 2^29 - 1
-  ldi   r17, 0xFF
-  ldi   r18, 0xFF
-  ldi   r19, 0x1F
-  rjmp  2f
-1:
-  ldi   r16, 0                  ; < -2^29: -2^29
-  ldi   r17, 0
-  ldi   r18, 0
-  ldi   r19, 0xE0
-2:
+  ldd   r19, Y+K_S-K_V+3        ; (|s| < 3.5: 4 s fits, ahrs_fx_update)
   SHL32 r16, r17, r18, r19
   lsl   r16
   rol   r17
