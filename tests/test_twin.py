@@ -200,6 +200,15 @@ def test_blocks_and_one_run_agree():
 # --- the emulated AVR against the twin, bit for bit ------------------------------------------
 
 
+def assert_bit_equal(avr: twin.TwinRun, host: twin.TwinRun):
+    """Every output of every sample the same, else the first sample that differs."""
+    for field in ("q_q30", "ypr_deg_q16", "flags", "gyro_bias_q16"):
+        got, want = getattr(avr, field), getattr(host, field)
+        assert got.shape == want.shape, field
+        bad = np.flatnonzero(np.any(np.atleast_2d(got.T).T != np.atleast_2d(want.T).T, axis=-1))
+        assert bad.size == 0, f"{field} differs first at sample {bad[:1]}"
+
+
 def extreme_vectors(n, seed=11):
     """A realistic run with extreme and saturating samples, dropouts and odd dt mixed in."""
     rng = np.random.default_rng(seed)
@@ -229,10 +238,7 @@ def test_avr_and_twin_agree_bit_for_bit(emulator, board, settings):
     g, a, m, valid, dt = extreme_vectors(n)
     avr = twin.run_on_avr(g, a, m, valid, dt, settings, board=board)
     host = twin.run(g, a, m, valid, dt, settings)
-    for field in ("q_q30", "ypr_deg_q16", "flags", "gyro_bias_q16"):
-        got, want = getattr(avr, field), getattr(host, field)
-        bad = np.flatnonzero(np.any(np.atleast_2d(got.T).T != np.atleast_2d(want.T).T, axis=-1))
-        assert bad.size == 0, f"{field} differs first at sample {bad[:1]}"
+    assert_bit_equal(avr, host)
 
 
 def edge_vectors():
@@ -296,10 +302,7 @@ def test_avr_and_twin_agree_on_edge_cases(emulator, board):
     assert np.abs(host.gyro_bias_q16).max() > 2**27  # a fifth of the range
     assert np.any(host.flags & ref.FLAG_DT_CLAMPED)
     assert host.flags[10] & ref.FLAG_HEADING_UNALIGNED and not host.flags[60] & ref.FLAG_HEADING_UNALIGNED
-    for field in ("q_q30", "ypr_deg_q16", "flags", "gyro_bias_q16"):
-        got, want = getattr(avr, field), getattr(host, field)
-        bad = np.flatnonzero(np.any(np.atleast_2d(got.T).T != np.atleast_2d(want.T).T, axis=-1))
-        assert bad.size == 0, f"{field} differs first at sample {bad[:1]}"
+    assert_bit_equal(avr, host)
 
 
 def test_avr_and_twin_agree_with_the_field_along_gravity(emulator, board):
@@ -315,8 +318,7 @@ def test_avr_and_twin_agree_with_the_field_along_gravity(emulator, board):
     settings = twin.TwinSettings(gyro_fs=0)
     avr = twin.run_on_avr(g, a, m, None, dt, settings, board=board)  # None: all valid
     host = twin.run(g, a, m, None, dt, settings)
-    for field in ("q_q30", "ypr_deg_q16", "flags", "gyro_bias_q16"):
-        assert np.array_equal(getattr(avr, field), getattr(host, field)), field
+    assert_bit_equal(avr, host)
 
 
 def test_avr_and_twin_agree_with_a_small_beta_at_1khz(emulator, board):
@@ -327,8 +329,7 @@ def test_avr_and_twin_agree_with_a_small_beta_at_1khz(emulator, board):
     dt = np.full(len(g), 1000)
     avr = twin.run_on_avr(g, a, m, None, dt, settings, board=board)
     host = twin.run(g, a, m, None, dt, settings)
-    for field in ("q_q30", "ypr_deg_q16", "flags", "gyro_bias_q16"):
-        assert np.array_equal(getattr(avr, field), getattr(host, field)), field
+    assert_bit_equal(avr, host)
 
 
 def test_avr_core_functions_agree_bit_for_bit(emulator, board):
