@@ -332,6 +332,26 @@ def test_avr_and_twin_agree_with_a_small_beta_at_1khz(emulator, board):
     assert_bit_equal(avr, host)
 
 
+@pytest.mark.parametrize("sign", [1, -1])
+def test_avr_and_twin_agree_with_the_bias_sum_at_its_rail(emulator, board, sign):
+    """A level start, then the accelerometer 1 deg off about x: the gradient lies along x,
+    |u_v,x| = 1 - 4e-5 rounds to 4096 / 4096 and a batch of eight sums to +-32768, which
+    saturates to 32767 one way (bias_step). zeta_q24 = 60000 makes the one count show in
+    the bias."""
+    n = 40
+    tilt = np.radians(1.0) * sign
+    a = np.tile(np.rint([0.0, -np.sin(tilt) * 8192, -np.cos(tilt) * 8192]), (n, 1)).astype(int)
+    a[0] = (0, 0, -8192)
+    g, m = np.zeros((n, 3), int), np.zeros((n, 3), int)
+    dt = np.full(n, DT_US)
+    settings = twin.TwinSettings(zeta_q24=60000)
+    valid = np.zeros(n, bool)
+    avr = twin.run_on_avr(g, a, m, valid, dt, settings, board=board)
+    host = twin.run(g, a, m, valid, dt, settings)
+    assert_bit_equal(avr, host)
+    assert np.all(host.gyro_bias_q16[:8] == 0) and host.gyro_bias_q16[8, 0] != 0
+
+
 def test_avr_core_functions_agree_bit_for_bit(emulator, board):
     rng = np.random.default_rng(12)
     n = 4000

@@ -234,8 +234,10 @@ static_assert(F_INIT == kAhrsInitialising && F_MAG_UNUSED == kAhrsMagUnused &&
                   F_GYRO_SAT == kAhrsGyroSaturated && F_ACCEL_SAT == kAhrsAccelSaturated &&
                   F_DT_CLAMPED == kAhrsDtClamped,
               "the flags of core/avr/ahrs_fx_avr.h");
+FX_AT(AhrsFx, bias_sum_q12, S_BIAS_SUM);
+FX_AT(AhrsFx, bias_count, S_BIAS_COUNT);
 #undef FX_AT
-static_assert(sizeof(AhrsFx) == 131, "AhrsFx size (ahrs_fx.h)");
+static_assert(sizeof(AhrsFx) == 138, "AhrsFx size (ahrs_fx.h)");
 static_assert(kFieldMemoDtUs == FIELD_MEMO_DT_US, "core/avr/ahrs_fx_avr.h");
 #endif
 
@@ -308,6 +310,36 @@ __attribute__((noinline)) void field_terms(Work* k) {
   k->s += mac2(bx, dx, hz, dz) >> 3;  // |b| |(dx, dz)| < 2^30.5: no overflow
 }
 
+#endif
+
+// The bias step (48), bias += zeta 2 u_v dt, taken in batches of kBiasBatch samples: each
+// sample adds round(u_v / kBiasBatch) (u_v in Q12) to bias_sum_q12, and every kBiasBatch-th
+// moves the bias by that sum times the batch gain zdt (dt_changed). The bias a sample
+// subtracts then lags its own steps by at most 7 samples: at the default zeta that is
+// under 0.0012 deg/s for 70 ms at 100 Hz, 1e-4 deg of attitude. (The sum of a batch
+// mixes the two intervals of a board's alternating dt at the last one's gain: a relative
+// 1e-4 of the step.)
+const uint8_t kBiasBatchShift = 3;
+const uint8_t kBiasBatch = 1u << kBiasBatchShift;
+#if defined(__AVR__)
+static_assert(kBiasBatch == BIAS_BATCH, "core/avr/ahrs_fx_avr.h");
+#endif
+#if !defined(__AVR__)
+void bias_step(AhrsFx* s, const Work* k) {
+  for (uint8_t i = 0; i < 3; ++i) {  // u / 8 rounded, at most 4096
+    const int32_t u = (static_cast<int32_t>(k->u[i + 1]) + (kBiasBatch >> 1)) >> kBiasBatchShift;
+    s->bias_sum_q12[i] = sat16(s->bias_sum_q12[i] + u);
+  }
+  if (++s->bias_count < kBiasBatch) return;
+  s->bias_count = 0;
+  for (uint8_t i = 0; i < 3; ++i) {
+    int32_t b = s->gyro_bias_q16[i] + mulhi_round_s16_u32(s->bias_sum_q12[i], s->dtc[s->dt_slot].zdt);
+    if (b > (1L << 30)) b = 1L << 30;
+    if (b < -(1L << 30)) b = -(1L << 30);
+    s->gyro_bias_q16[i] = b;
+    s->bias_sum_q12[i] = 0;
+  }
+}
 #endif
 
 // A sigma-delta residue in [-2^15, 2^15) as the state keeps it: offset binary.
@@ -423,7 +455,9 @@ __attribute__((noinline)) void dt_changed(const AhrsFx* s, AhrsFxDt* d, uint16_t
   // u times bdt's third byte, exact, and the AVR's product is 16 x 8 (inc_t_sub)
   if (bdt >= (1ul << 23) && bdt < (1ul << 24)) bdt = (bdt + 0x8000u) & ~static_cast<uint32_t>(0xFFFF);
   d->bdt = bdt;
-  d->zdt = mulhi_u32_u16(s->zeta_us_q16, dt);
+  // a batch's gain: its sum of u_v / kBiasBatch (Q12) times kBiasBatch (< 2^23: ahrs_fx.h's
+  // largest zeta, dt and rate per count give 2^19 before the shift)
+  d->zdt = mulhi_u32_u16(s->zeta_us_q16, dt) << kBiasBatchShift;
   const int8_t out_shift = static_cast<int8_t>(15 - static_cast<int8_t>(sh));
   d->out_shift = out_shift;
   d->out_round = out_shift > 0 ? static_cast<int32_t>(1u << (out_shift - 1)) : 0;
@@ -574,7 +608,9 @@ void ahrs_fx_init(AhrsFx* s, const AhrsFxSettings* c) {
   for (uint8_t i = 0; i < 3; ++i) {  // zero counts never fuse, so never match
     s->mag_in[i] = 0;
     s->mag_unit_q15[i] = 0;
+    s->bias_sum_q12[i] = 0;
   }
+  s->bias_count = 0;
   s->zeta_on = c->zeta_q24 != 0;
   // |f|^2 bounds in counts^2: (1 g -+ rejection)^2, 1 g = 16384 >> AFS_SEL counts
   const uint16_t lsb = static_cast<uint16_t>(16384u >> (c->accel_fs & 3u));
@@ -649,14 +685,7 @@ uint8_t ahrs_fx_update(AhrsFx* s, const ImuRaw& raw, uint32_t dt_us) {
     int16_t gs[4];
     if (normalize_n(g32, 4, gs) != kNoExponent) unit_from_normalized(gs, 4, k.u);  // (44)
   }
-  if (s->zeta_on && (k.u[1] | k.u[2] | k.u[3])) {  // (47), (48): bias += zeta 2 u_v dt
-    for (uint8_t i = 0; i < 3; ++i) {
-      int32_t b = s->gyro_bias_q16[i] + mulhi_round_s16_u32(k.u[i + 1], s->dtc[s->dt_slot].zdt);
-      if (b > (1L << 30)) b = 1L << 30;
-      if (b < -(1L << 30)) b = -(1L << 30);
-      s->gyro_bias_q16[i] = b;
-    }
-  }
+  if (s->zeta_on && accel_ok) bias_step(s, &k);  // (47), (48)
   if (increment(s, &k, raw.gyro)) flags |= kAhrsDtClamped;  // (49), (12), (43)
   integrate(s, &k);                                          // (42)
   refresh_q15(s);

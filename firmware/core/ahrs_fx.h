@@ -73,7 +73,7 @@ struct AhrsFxDt {
   uint16_t kdt;       // gyro count -> p units, Q16 (truncated: kdt + kdt_frac / 256 is exact
                       // to 2^-23)
   uint32_t bdt;       // beta dt 2^(S + 17)
-  uint32_t zdt;       // bias gain
+  uint32_t zdt;       // bias gain of a batch's sum (kBiasBatch samples of u_v / kBiasBatch)
   int32_t out_round;  // rounding constant of the shift below
   int8_t out_shift;   // S - 15
   int16_t p_max;      // 0.5 rad in p units (or the int16 limit)
@@ -81,7 +81,7 @@ struct AhrsFxDt {
   uint8_t kdt_acc;    // their sigma-delta: a sample uses kdt + the carry of kdt_acc + kdt_frac
 };
 
-// The whole filter state; the caller owns it (131 bytes on AVR).
+// The whole filter state; the caller owns it (138 bytes on AVR).
 struct AhrsFx {
   int32_t q_q30[4];
   int32_t gyro_bias_q16[3];
@@ -114,6 +114,10 @@ struct AhrsFx {
   // same vector without the work (a memo; the integers do not change).
   int16_t mag_in[3];
   int16_t mag_unit_q15[3];
+  // The bias step (48) in batches of 8 samples: u_v / 8, rounded, summed here, and the
+  // bias moved by the sum on every 8th sample (ahrs_fx.cpp, bias_step).
+  int16_t bias_sum_q12[3];
+  uint8_t bias_count;
 };
 
 void ahrs_fx_default_settings(AhrsFxSettings* settings);

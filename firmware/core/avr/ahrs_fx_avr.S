@@ -1646,6 +1646,64 @@ pstep_lo:
 .if D_KDT_FRAC != D_P_MAX + 2 || D_KDT_ACC != D_KDT_FRAC + 1 || D_BDT != D_KDT + 2
 .error "increment_body reads p_max, kdt_frac, kdt_acc in a row, and kdt then bdt"
 .endif
+.if S_BIAS_COUNT != S_BIAS_SUM + 6 || BIAS_BATCH != 8
+.error "increment_body reads bias_count after the three sums, and divides u_v by 8"
+.endif
+; bias_sum_q12[i] (Z+off) += round(u_v[i] / 8) (X, advanced by 2), saturated (bias_step)
+.macro BIAS_SUM off
+  ld    r16, X+
+  ld    r17, X+
+  asr   r17
+  ror   r16
+  asr   r17
+  ror   r16
+  asr   r17
+  ror   r16                     ; u >> 3, and bit 2 of u in C: round(u / 8)
+  ldd   r18, Z+\off
+  ldd   r19, Z+\off+1
+  adc   r16, r18
+  adc   r17, r19
+  brvc  7f
+  rcall sat16_sub
+7:
+  std   Z+\off, r16
+  std   Z+\off+1, r17
+.endm
+
+; bias_step's every 8th sample (Z = s->bias_sum_q12, Y = s, the dt constants r8:r9): the
+; bias += mulhi_round(sum, zdt), clamped, and the sums zeroed. Clobbers r10-r13, r16-r27.
+.type bias_flush, @function
+bias_flush:
+  movw  r26, r8
+  adiw  r26, D_ZDT
+  ld    r10, X+
+  ld    r11, X+
+  ld    r12, X+
+  ld    r13, X
+  push  r24
+  push  r25
+  movw  r26, r28
+  adiw  r26, S_BIAS             ; X = s->gyro_bias_q16
+  ld    r16, Z
+  ldd   r17, Z+1
+  rcall bias_sub                ; gyro_bias[i] += mulhi_round(sum[i], zdt)
+  ldd   r16, Z+2
+  ldd   r17, Z+3
+  rcall bias_sub
+  ldd   r16, Z+4
+  ldd   r17, Z+5
+  rcall bias_sub
+  st    Z, ZERO
+  std   Z+1, ZERO
+  std   Z+2, ZERO
+  std   Z+3, ZERO
+  std   Z+4, ZERO
+  std   Z+5, ZERO
+  pop   r25
+  pop   r24
+  ret
+.size bias_flush, .-bias_flush
+
 .type increment_body, @function
 increment_body:
   clr   ZERO
@@ -1654,26 +1712,27 @@ increment_body:
   movw  r6, r20                 ; gyro (X later)
   movw  r8, r16                 ; the dt constants (until kdt)
   cpi   r18, FUSE_ZETA | FUSE_ACCEL
-  breq  3f                      ; zeta on, and a gradient: without one u = 0, and a bias
-  rjmp  1f                      ; step with u_v = 0 changes nothing (the C++ tests u_v)
+  breq  3f                      ; zeta on, and a gradient (bias_step)
+  rjmp  1f
 3:
-  movw  r26, r8
-  adiw  r26, D_ZDT
-  ld    r10, X+
-  ld    r11, X+
-  ld    r12, X+
-  ld    r13, X
-  movw  r26, r28
-  adiw  r26, S_BIAS             ; X = s->gyro_bias_q16
-  ldd   r16, Z+K_U+2
-  ldd   r17, Z+K_U+3
-  rcall bias_sub                ; gyro_bias[i] += mulhi_round(u[i + 1], zdt)
-  ldd   r16, Z+K_U+4
-  ldd   r17, Z+K_U+5
-  rcall bias_sub
-  ldd   r16, Z+K_U+6
-  ldd   r17, Z+K_U+7
-  rcall bias_sub
+  movw  r24, r30                ; k
+  movw  r26, r30
+  adiw  r26, K_U+2              ; X = u_v
+  movw  r30, r28
+  subi  r30, lo8(-(S_BIAS_SUM))
+  sbci  r31, hi8(-(S_BIAS_SUM)) ; Z = s->bias_sum_q12
+  BIAS_SUM 0
+  BIAS_SUM 2
+  BIAS_SUM 4
+  ldd   r16, Z+6                ; bias_count
+  inc   r16
+  cpi   r16, BIAS_BATCH
+  brlo  2f
+  rcall bias_flush
+  clr   r16
+2:
+  std   Z+6, r16
+  movw  r30, r24                ; Z = k
 1:
   movw  r26, r8
   adiw  r26, D_P_MAX
@@ -2448,7 +2507,10 @@ fx_avr_dt_changed:
   clr   r25
 13:
   ST32  D_BDT
-  MULHI_DT S_ZETA_US    ; zdt
+  MULHI_DT S_ZETA_US    ; zdt = (zeta_us dt >> 16) << 3, the gain of a batch's sum
+  SHL32 r24, r25, r26, r27
+  SHL32 r24, r25, r26, r27
+  SHL32 r24, r25, r26, r27
   ST32  D_ZDT
   ; out_round = out_shift > 0 ? 1 << (out_shift - 1) : 0; p_max = 32767, or for
   ; out_shift 0, -1 (sh 15, 16) 1 << (29 - sh) = 0x4000, 0x2000

@@ -21,6 +21,9 @@
 #define S_DT_SLOT 118    // uint8_t dt_slot
 #define S_MAG_IN 119     // int16_t mag_in[3]
 #define S_MAG_UNIT 125   // int16_t mag_unit_q15[3]
+#define S_BIAS_SUM 131   // int16_t bias_sum_q12[3]
+#define S_BIAS_COUNT 137 // uint8_t bias_count
+#define BIAS_BATCH 8     // kBiasBatch (ahrs_fx.cpp)
 // dt below which the field's unit vector is kept (kFieldMemoDtUs, ahrs_fx.cpp): a
 // multiple of 256, so that the high byte alone decides
 #define FIELD_MEMO_DT_US 0x2300
