@@ -183,7 +183,7 @@ struct Work {
   int16_t m[3];  // measured field direction, Q15
   int16_t e[3];  // e_b = R^T b, Q15
   int32_t v[3];  // e_g x a + e_b x m, Q29
-  int32_t s;     // (a_z - e_g,z) + b.(m - e_b): the radial terms' first order, Q27
+  int32_t s;     // (a_z - e_g,z) + b.(m - e_b): the radial terms' first order, Q29
 };
 
 #if defined(__AVR__)
@@ -289,7 +289,7 @@ __attribute__((noinline)) void cross_into(int32_t* v, const int16_t* c, const in
 }
 
 // The field terms: (45), (46), (29), adding e_b x m to v and the radial term
-// (e_b - b).(e_b - m) to s, in its first order b.(m - e_b) (Q30 >> 3: Q27; see s in
+// (e_b - b).(e_b - m) to s, in its first order b.(m - e_b) (Q30 >> 1: Q29; see s in
 // ahrs_fx_update; the differences saturate to int16, which only an absurd state reaches).
 // b_x = sqrt(|m|^2 - h_z^2), which equals the report's sqrt(h_x^2 + h_y^2) for an
 // orthonormal R and needs neither h_x, h_y nor R's row 1 (9 products fewer). The Q15 R is
@@ -307,7 +307,7 @@ __attribute__((noinline)) void field_terms(Work* k) {
   cross_into(k->v, k->e, k->m, true);
   const int16_t dx = sat16(static_cast<int32_t>(k->m[0]) - k->e[0]);
   const int16_t dz = sat16(static_cast<int32_t>(k->m[2]) - k->e[2]);
-  k->s += mac2(bx, dx, hz, dz) >> 3;  // |b| |(dx, dz)| < 2^30.5: no overflow
+  k->s += mac2(bx, dx, hz, dz) >> 1;  // |b| |(dx, dz)| < 2^30.5: no overflow
 }
 
 #endif
@@ -673,15 +673,15 @@ uint8_t ahrs_fx_update(AhrsFx* s, const ImuRaw& raw, uint32_t dt_us) {
     if (mag_ok) field_unit(s, raw.mag, dt, k.m);  // (28)
     cross_into(k.v, k.r + 6, k.a, false);         // v = e_g x a
     // s: the radial terms (e_g - d).(e_g - a) + (e_b - b).(e_b - m) in their first order,
-    // (a_z - e_g,z) + b.(m - e_b), Q27. Each drops (|e|^2 - e.x) ~ |e - x|^2 / 2, of the
+    // (a_z - e_g,z) + b.(m - e_b), Q29. Each drops (|e|^2 - e.x) ~ |e - x|^2 / 2, of the
     // second order in the angle between e and the measurement x (|e| = |x| = 1, and
     // |e_b| = |b| = |m|): s only scales the correction (u_v = v / |(s, v)|), never turns
     // it (docs/filter.md).
-    k.s = (static_cast<int32_t>(k.a[2]) - k.r[8]) * 4096L;
+    // Q29 needs no saturation: |a_z - e_g,z| < 2, and |b.(m - e_b)| < sqrt(2) since |b| <= |m|
+    // and the differences are saturated, so |s| < 3.5
+    k.s = (static_cast<int32_t>(k.a[2]) - k.r[8]) * 16384L;
     if (mag_ok) field_terms(&k);                  // (45), (46), (29)
-    // Q27 -> Q29 needs no saturation: |a_z - e_g,z| < 2, and |b.(m - e_b)| < sqrt(2) since
-    // |b| <= |m| and the differences are saturated, so |s| < 3.5 and 4 s fits int32
-    const int32_t g32[4] = {twice(twice(k.s)), k.v[0], k.v[1], k.v[2]};
+    const int32_t g32[4] = {k.s, k.v[0], k.v[1], k.v[2]};
     int16_t gs[4];
     if (normalize_n(g32, 4, gs) != kNoExponent) unit_from_normalized(gs, 4, k.u);  // (44)
   }

@@ -1308,15 +1308,18 @@ gradient_body:
   brge  3f
   ldi   r24, 0xFF
 3:
-  mov   r5, r24
+  mov   r5, r4                  ; << 14: two bytes, then 2 bits to the right (the sign
+  mov   r4, r3                  ; byte in r24)
+  clr   r3
   clr   r2
-  ldi   r24, 4                  ; << 12: a byte, then 4 bits
-4:
-  lsl   r3
-  rol   r4
-  rol   r5
-  dec   r24
-  brne  4b
+  asr   r24
+  ror   r5
+  ror   r4
+  ror   r3
+  asr   r24
+  ror   r5
+  ror   r4
+  ror   r3
   ZK    K_S
   std   Z+0, r2
   std   Z+1, r3
@@ -1375,8 +1378,6 @@ gradient_body:
   M_MINUS_E 2
   movw  r18, r10
   MACC  r2, r3, r4, r5, r16, r17, r18, r19
-  ASR32 r2, r3, r4, r5
-  ASR32 r2, r3, r4, r5
   ASR32 r2, r3, r4, r5
   ZK    K_S
   ldd   r0, Z+0
@@ -1819,8 +1820,8 @@ increment_body:
 .endm
 
 ; direction_regs (Y = k, v0 r2-r5, v1 r6-r9, v2 r10-r13, from gradient_body): (44)
-; u = (s, v) / |(s, v)| as in ahrs_fx_update: s (Q27, k->s) times 4, normalize_n of (4 s, v), then unit_tail into u. u = 0 when (s, v) = 0. All four
-; values stay in registers: 4 s in r16-r19, v0 r20-r23, v1 r24-r27, v2 r2-r5; the words g
+; u = (s, v) / |(s, v)| as in ahrs_fx_update: normalize_n of (s, v) (s Q29, k->s), then
+; unit_tail into u. u = 0 when (s, v) = 0. All four values stay in registers: s in r16-r19, v0 r20-r23, v1 r24-r27, v2 r2-r5; the words g
 ; into r6-r13.
 .type direction_regs, @function
 direction_regs:
@@ -1834,12 +1835,7 @@ direction_regs:
   ldd   r16, Y+K_S-K_V
   ldd   r17, Y+K_S-K_V+1
   ldd   r18, Y+K_S-K_V+2
-  ldd   r19, Y+K_S-K_V+3        ; (|s| < 3.5: 4 s fits, ahrs_fx_update)
-  SHL32 r16, r17, r18, r19
-  lsl   r16
-  rol   r17
-  rol   r18
-  rol   r19                     ; 4 s
+  ldd   r19, Y+K_S-K_V+3
   clr   r10
   clr   r11
   movw  r12, r10
