@@ -1,6 +1,9 @@
 // The small bus a sensor driver sees: register writes, burst reads and a delay.
-// The AVR build implements it on the TWI peripheral (hal/avr/twi.h); host tests implement
-// it on a register-file mock. Drivers include nothing else.
+// Drivers include nothing else. A build has one bus, so the calls are direct, not virtual
+// (the drivers' eleven virtual calls and the vtable cost the Uno ~120 B of flash): the
+// platform derives its bus master from this class and defines the three members for it,
+// the AVR build on the TWI peripheral (hal/avr/twi.cpp); a host test would define them on
+// a register-file mock.
 #pragma once
 #include <stdint.h>
 
@@ -16,11 +19,12 @@ enum class BusResult : uint8_t {
 
 class Bus {
  public:
-  virtual BusResult write_reg(uint8_t addr7, uint8_t reg, uint8_t value) = 0;
-  virtual BusResult read_regs(uint8_t addr7, uint8_t reg, uint8_t* out, uint8_t n) = 0;
-  virtual void delay_ms(uint16_t ms) = 0;
+  BusResult write_reg(uint8_t addr7, uint8_t reg, uint8_t value);
+  BusResult read_regs(uint8_t addr7, uint8_t reg, uint8_t* out, uint8_t n);
+  void delay_ms(uint16_t ms);
 
  protected:
+  Bus() = default;
   ~Bus() = default;
 };
 

@@ -400,20 +400,22 @@ void Twi::recover() {
   init(scl_hz_);
 }
 
-BusResult Twi::write_reg(uint8_t addr7, uint8_t reg, uint8_t value) {
+}  // namespace hal
+
+// fx::Bus (drivers/bus.h) on the TWI master: the board's one bus is a hal::Twi.
+BusResult Bus::write_reg(uint8_t addr7, uint8_t reg, uint8_t value) {
   const uint8_t tx[2] = {reg, value};
-  return transfer(addr7, tx, 2, nullptr, 0);
+  return static_cast<hal::Twi*>(this)->transfer(addr7, tx, 2, nullptr, 0);
 }
 
-BusResult Twi::read_regs(uint8_t addr7, uint8_t reg, uint8_t* out, uint8_t n) {
-  return transfer(addr7, &reg, 1, out, n);
+BusResult Bus::read_regs(uint8_t addr7, uint8_t reg, uint8_t* out, uint8_t n) {
+  return static_cast<hal::Twi*>(this)->transfer(addr7, &reg, 1, out, n);
 }
 
-void Twi::delay_ms(uint16_t ms) {
-  const uint32_t t0 = micros();
-  while (micros() - t0 < 1000UL * ms) {
+void Bus::delay_ms(uint16_t ms) {
+  const uint32_t t0 = hal::micros();
+  while (hal::micros() - t0 < 1000UL * ms) {
   }
 }
 
-}  // namespace hal
 }  // namespace fx

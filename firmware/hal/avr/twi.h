@@ -1,4 +1,4 @@
-// Interrupt-driven TWI (I2C) master implementing fx::Bus. One transfer at a time: the ISR
+// Interrupt-driven TWI (I2C) master, the board's fx::Bus (drivers/bus.h). One transfer at a time: the ISR
 // walks START, SLA+W, register, repeated START, SLA+R and the data bytes; the caller waits
 // with a timeout. A transfer that does not finish in time (a slave holding SDA, a stuck
 // bus) is aborted and the bus recovered, so no sensor fault can hang the firmware.
@@ -23,9 +23,7 @@ namespace hal {
 class Twi final : public Bus {
  public:
   void init(uint32_t scl_hz);
-  BusResult write_reg(uint8_t addr7, uint8_t reg, uint8_t value) override;
-  BusResult read_regs(uint8_t addr7, uint8_t reg, uint8_t* out, uint8_t n) override;
-  void delay_ms(uint16_t ms) override;
+  // (write_reg, read_regs and delay_ms are fx::Bus's, defined in twi.cpp)
 
   // The prefetch: `n` (at most kPrefetchMax) bytes from `reg` of `addr7` on every
   // data-ready, until disarm(). disarm() waits for a read on the wire to end.
@@ -61,6 +59,7 @@ class Twi final : public Bus {
   uint16_t recoveries() const { return recoveries_; }
 
  private:
+  friend class fx::Bus;  // its write_reg and read_regs are transfers
   BusResult transfer(uint8_t addr7, const uint8_t* tx, uint8_t ntx, uint8_t* rx, uint8_t nrx);
   uint16_t budget_ticks(uint8_t nbytes) const;
   void start_pending();
