@@ -9,7 +9,9 @@ namespace fx {
 constexpr uint8_t kFwMajor = 0;
 constexpr uint8_t kFwMinor = 1;
 
-FrameBuilder& Telemetry::begin(MsgId id, uint32_t t_us) {
+// Out of line: inlined, each of the six messages carried its own copy of the header (the
+// Uno's image was 328 B larger).
+__attribute__((noinline)) FrameBuilder& Telemetry::begin(MsgId id, uint32_t t_us) {
   fb_.begin(id, seq_++, t_us);
   return fb_;
 }
