@@ -79,7 +79,10 @@ void App::send_config(uint32_t now_us) {
   ConfigReport r;
   r.whoami = mpu_.who_am_i();
   r.rate_hz = settings_.rate_hz;
-  r.mpu = mpu_config_;
+  r.smplrt_div = mpu_config_.smplrt_div;
+  r.dlpf_cfg = mpu_config_.dlpf_cfg;
+  r.gyro_fs = mpu_config_.gyro_fs;
+  r.accel_fs = mpu_config_.accel_fs;
   r.ak_cntl1 = mag_ok_ ? ak_.cntl1() : 0;
   for (uint8_t i = 0; i < 3; ++i) r.asa[i] = ak_.asa()[i];
   tm_.config(now_us, r);

@@ -83,37 +83,21 @@ void Telemetry::status(uint32_t t_us, const StatusReport& r) {
     line(t);
     return;
   }
-  FrameBuilder& f = begin(kMsgStatus, t_us);
-  f.u16(r.flags);
-  f.u32(r.dropped);
-  f.u16(r.twi_errors);
-  f.u16(r.recoveries);
-  f.u16(r.reconfigs);
-  f.u16(r.cpu_permille);
-  f.u8(r.fault);
-  f.u16(r.stack_free);
+  begin(kMsgStatus, t_us).bytes(reinterpret_cast<const uint8_t*>(&r), sizeof(r));
   send();
 }
 
-void Telemetry::config(uint32_t t_us, const ConfigReport& r) {
+void Telemetry::config(uint32_t t_us, ConfigReport& r) {
   if (text_mode_) {
     Text t;
     t.str_P(PSTR("# whoami ")).hex(r.whoami).str_P(PSTR(" rate ")).dec(r.rate_hz);
     line(t);
     return;
   }
-  FrameBuilder& f = begin(kMsgConfig, t_us);
-  f.u8(kFwMajor);
-  f.u8(kFwMinor);
-  f.u8(FX_BOARD_ID);
-  f.u8(r.whoami);
-  f.u16(r.rate_hz);
-  f.u8(r.mpu.smplrt_div);
-  f.u8(r.mpu.dlpf_cfg);
-  f.u8(r.mpu.gyro_fs);
-  f.u8(r.mpu.accel_fs);
-  f.u8(r.ak_cntl1);
-  f.bytes(r.asa, 3);
+  r.fw_major = kFwMajor;
+  r.fw_minor = kFwMinor;
+  r.board_id = FX_BOARD_ID;
+  begin(kMsgConfig, t_us).bytes(reinterpret_cast<const uint8_t*>(&r), sizeof(r));
   send();
 }
 

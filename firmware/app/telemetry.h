@@ -9,6 +9,9 @@
 
 namespace fx {
 
+// The STATUS and CONFIG bodies (docs/protocol.md) field by field: the AVR lays a struct out
+// without padding and little-endian, as the wire is, so each goes out as its bytes (one
+// copy instead of a writer call per field).
 struct StatusReport {
   uint16_t flags;
   uint32_t dropped;
@@ -19,14 +22,22 @@ struct StatusReport {
   uint8_t fault;
   uint16_t stack_free;
 };
+static_assert(sizeof(StatusReport) == 17, "STATUS body: 17 bytes, no padding");
 
 struct ConfigReport {
+  uint8_t fw_major;
+  uint8_t fw_minor;
+  uint8_t board_id;
   uint8_t whoami;
   uint16_t rate_hz;
-  Mpu9250Config mpu;
+  uint8_t smplrt_div;  // the MPU-9250 configuration's register codes
+  uint8_t dlpf_cfg;
+  uint8_t gyro_fs;
+  uint8_t accel_fs;
   uint8_t ak_cntl1;
   uint8_t asa[3];
 };
+static_assert(sizeof(ConfigReport) == 14, "CONFIG body: 14 bytes, no padding");
 
 class Telemetry {
  public:
@@ -36,7 +47,8 @@ class Telemetry {
   // Text mode: one Serial Plotter line per sample, attitude and/or raw counts.
   void text_sample(const int32_t* ypr_deg_q16, const Mpu9250Sample* s, const Ak8963Sample& m);
   void status(uint32_t t_us, const StatusReport& r);
-  void config(uint32_t t_us, const ConfigReport& r);
+  // Fills r's firmware version and board.
+  void config(uint32_t t_us, ConfigReport& r);
   void text(uint32_t t_us, const uint8_t* s, uint8_t n);
   void reply(uint32_t t_us, bool ok, const uint8_t* s, uint8_t n);
 
