@@ -219,7 +219,8 @@ void Twi::init(uint32_t scl_hz) {
 // over, plus 500 us for START/STOP and latency, in ticks; at most 30 ms (the timer wraps at
 // 32.8 ms), which only a transfer of more than 160 bytes at 100 kHz would reach (it takes
 // 23 ms at most even then).
-uint16_t Twi::budget_ticks(uint8_t nbytes) const {
+// Out of line: arm() and arm_second() call it too.
+__attribute__((noinline)) uint16_t Twi::budget_ticks(uint8_t nbytes) const {
   const uint32_t span = 1000u + static_cast<uint32_t>(nbytes) * byte_ticks_x2_;
   return span > 60000u ? 60000u : static_cast<uint16_t>(span);
 }
