@@ -32,6 +32,11 @@ constexpr uint32_t kTwiHz = 400000;         // MPU-9250 fast mode (PS 7.3)
 // telemetry out of the line.
 constexpr uint16_t kReplyRoom = kMaxWire + 72;
 bool reply_fits() { return hal::uart_tx_free() >= kReplyRoom; }
+// The TEXT lines' sources and a message two of them share, each stored once.
+const char kMpuName[] PROGMEM = "mpu9250: ";
+const char kAkName[] PROGMEM = "ak8963: ";
+const char kI2cName[] PROGMEM = "i2c: ";
+const char kStoppedAnswering[] PROGMEM = "stopped answering";
 }  // namespace
 
 App::App() : mpu_(twi_, mpu9250::kAddressAd0Low), ak_(twi_) {}
@@ -94,6 +99,13 @@ void App::set_fault(Fault f, uint32_t now_us) {
   send_status(now_us);  // a change of fault is reported at once
 }
 
+void App::report(Fault f, uint32_t now_us, const char* source_P, const char* what_P) {
+  Text t;
+  t.str_P(source_P).str_P(what_P);
+  set_fault(f, now_us);
+  say(now_us, t);
+}
+
 void App::start_mag(uint32_t now_us) {
   last_mag_retry_us_ = now_us;
   const SensorError e = ak_.configure();
@@ -101,16 +113,11 @@ void App::start_mag(uint32_t now_us) {
   mag_ok_ = (e == SensorError::kNone);
   mag_flags_ = kMagAbsent;
   if (mag_ok_) return;
-  Text t;
-  t.str_P(PSTR("ak8963: "));
   if (e == SensorError::kWrongId) {
-    t.str_P(PSTR("wrong WIA, expected 0x48"));
-    set_fault(Fault::kAkWia, now_us);
+    report(Fault::kAkWia, now_us, kAkName, PSTR("wrong WIA, expected 0x48"));
   } else {
-    t.str_P(PSTR("no answer at ")).hex(0x0C).str_P(PSTR(" (bypass on?)"));
-    set_fault(Fault::kAkNack, now_us);
+    report(Fault::kAkNack, now_us, kAkName, PSTR("no answer at 0x0c (bypass on?)"));
   }
-  say(now_us, t);
 }
 
 void App::start_sensors(uint32_t now_us) {
@@ -120,7 +127,7 @@ void App::start_sensors(uint32_t now_us) {
   if (e != SensorError::kNone) {
     state_ = State::kMpuFailed;
     Text t;
-    t.str_P(PSTR("mpu9250: "));
+    t.str_P(kMpuName);
     Fault f;
     switch (e) {
       case SensorError::kNack:
@@ -169,18 +176,13 @@ void App::start_sensors(uint32_t now_us) {
 }
 
 void App::on_bus_error(BusResult r, uint32_t now_us) {
-  Text t;
-  Fault f = Fault::kBusTimeout;
   if (r == BusResult::kTimeout) {
-    t.str_P(PSTR("i2c: transfer timed out; bus recovered"));
+    report(Fault::kBusTimeout, now_us, kI2cName, PSTR("transfer timed out; bus recovered"));
   } else if (r == BusResult::kNackAddress) {
-    t.str_P(PSTR("mpu9250: stopped answering"));
-    f = Fault::kMpuNack;
+    report(Fault::kMpuNack, now_us, kMpuName, kStoppedAnswering);
   } else {
-    t.str_P(PSTR("i2c: bus error"));
+    report(Fault::kBusTimeout, now_us, kI2cName, PSTR("bus error"));
   }
-  set_fault(f, now_us);
-  say(now_us, t);
 }
 
 void App::on_sample(const hal::Twi::Prefetch& pf) {
@@ -216,9 +218,7 @@ void App::handle_sample(const hal::Twi::Prefetch& pf) {
       if (pf.second_result == BusResult::kNackAddress) {
         mag_ok_ = false;  // 6-DOF from here; run() retries start_mag() every five seconds
         last_mag_retry_us_ = now;
-        set_fault(Fault::kAkNack, now);
-        Text t;
-        say(now, t.str_P(PSTR("ak8963: stopped answering")));
+        report(Fault::kAkNack, now, kAkName, kStoppedAnswering);
       } else {
         on_bus_error(pf.second_result, now);
       }
@@ -260,17 +260,12 @@ void App::on_drdy_timeout(uint32_t now_us) {
     for (uint8_t i = 0; i < 12 && e == SensorError::kNone; ++i) e = mpu_.check_next();
     reset = (e == SensorError::kVerify);
   }
-  Text t;
-  t.str_P(PSTR("mpu9250: "));
   if (reset) {
-    t.str_P(PSTR("found reset; reconfiguring"));
-    set_fault(Fault::kSensorReset, now_us);
-    reset_since_status_ = true;
+    report(Fault::kSensorReset, now_us, kMpuName, PSTR("found reset; reconfiguring"));
+    reset_since_status_ = true;  // (after that change's STATUS, as the next one's flag)
   } else {
-    t.str_P(PSTR("data-ready stopped; reconfiguring"));
-    set_fault(Fault::kDrdyTimeout, now_us);
+    report(Fault::kDrdyTimeout, now_us, kMpuName, PSTR("data-ready stopped; reconfiguring"));
   }
-  say(now_us, t);
   ++reconfigs_;
   start_sensors(now_us);
 }

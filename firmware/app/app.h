@@ -31,6 +31,8 @@ class App {
   void on_drdy_timeout(uint32_t now_us);
   void on_bus_error(BusResult r, uint32_t now_us);
   void set_fault(Fault f, uint32_t now_us);
+  // set_fault(f), then a TEXT line: source_P and what_P, flash strings.
+  void report(Fault f, uint32_t now_us, const char* source_P, const char* what_P);
   void send_status(uint32_t now_us);
   void send_config(uint32_t now_us);
   void say(uint32_t now_us, const class Text& t);
