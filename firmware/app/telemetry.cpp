@@ -74,7 +74,7 @@ void Telemetry::raw(uint32_t t_us, const Mpu9250Sample& s, const Ak8963Sample& m
   send();
 }
 
-void Telemetry::status(uint32_t t_us, const StatusReport& r) {
+__attribute__((noinline)) void Telemetry::status(uint32_t t_us, const StatusReport& r) {
   if (text_mode_) {
     Text t;
     t.str_P(PSTR("status:")).hex(static_cast<uint8_t>(r.flags >> 8));
@@ -87,7 +87,7 @@ void Telemetry::status(uint32_t t_us, const StatusReport& r) {
   send();
 }
 
-void Telemetry::config(uint32_t t_us, ConfigReport& r) {
+__attribute__((noinline)) void Telemetry::config(uint32_t t_us, ConfigReport& r) {
   if (text_mode_) {
     Text t;
     t.str_P(PSTR("# whoami ")).hex(r.whoami).str_P(PSTR(" rate ")).dec(r.rate_hz);
