@@ -49,8 +49,8 @@ class Text {
   static constexpr uint8_t kMax = 96;  // a text-stream sample line fits
 
  private:
+  uint8_t n_ = 0;  // first: within reach of a two-byte ldd/std, wherever the Text lies
   uint8_t buf_[kMax + 1];
-  uint8_t n_ = 0;
 };
 
 }  // namespace fx
