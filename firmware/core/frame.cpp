@@ -13,7 +13,7 @@ void FrameBuilder::begin(MsgId id, uint16_t seq, uint32_t t_us) {
 
 void FrameBuilder::u8(uint8_t v) {
   // over-long bodies are cut, never overflow
-  if (end_ < kPayloadAt + kMaxPayload) buf_[end_++] = v;
+  if (end_ < static_cast<uint8_t>(kPayloadAt + kMaxPayload)) buf_[end_++] = v;
 }
 
 void FrameBuilder::u16(uint16_t v) {
@@ -22,7 +22,7 @@ void FrameBuilder::u16(uint16_t v) {
 }
 
 void FrameBuilder::u32(uint32_t v) {
-  if (end_ + 4 > kPayloadAt + kMaxPayload) {  // the cut falls inside: byte by byte, as u8 cuts
+  if (end_ + 4u > kPayloadAt + kMaxPayload) {  // the cut falls inside: byte by byte, as u8 cuts
     u16(static_cast<uint16_t>(v));
     u16(static_cast<uint16_t>(v >> 16));
     return;
@@ -32,7 +32,7 @@ void FrameBuilder::u32(uint32_t v) {
   p[1] = static_cast<uint8_t>(v >> 8);
   p[2] = static_cast<uint8_t>(v >> 16);
   p[3] = static_cast<uint8_t>(v >> 24);
-  end_ += 4;
+  end_ = static_cast<uint8_t>(end_ + 4);
 }
 
 void FrameBuilder::i16s(const int16_t* v, uint8_t n) {
@@ -46,7 +46,7 @@ void FrameBuilder::i16s(const int16_t* v, uint8_t n) {
     p[0] = static_cast<uint8_t>(x);
     p[1] = static_cast<uint8_t>(x >> 8);
   }
-  end_ += 2u * n;
+  end_ = static_cast<uint8_t>(end_ + 2u * n);
 }
 
 void FrameBuilder::i32s(const int32_t* v, uint8_t n) {
@@ -62,7 +62,7 @@ void FrameBuilder::i32s(const int32_t* v, uint8_t n) {
     p[2] = static_cast<uint8_t>(x >> 16);
     p[3] = static_cast<uint8_t>(x >> 24);
   }
-  end_ += 4u * n;
+  end_ = static_cast<uint8_t>(end_ + 4u * n);
 }
 
 void FrameBuilder::bytes(const uint8_t* p, size_t n) {

@@ -47,8 +47,9 @@ class FrameBuilder {
 
  private:
   static constexpr size_t kPayloadAt = 1;  // buf_[0]: COBS's first code byte
+  // (end_ first: an AVR reaches it from `this` with a two-byte ldd/std)
+  uint8_t end_ = kPayloadAt;  // one past the payload's last byte (kMaxWire < 256)
   uint8_t buf_[kMaxWire];
-  size_t end_ = kPayloadAt;  // one past the payload's last byte
 };
 
 }  // namespace fx
