@@ -18,10 +18,19 @@ struct TxIndexOf<true> {
   using type = uint8_t;
 };
 using TxIndex = TxIndexOf<fx::hal::kUartTxBuffer <= 256>::type;
+}  // namespace
 
-uint8_t g_tx[fx::hal::kUartTxBuffer];
-volatile TxIndex g_tx_head = 0;  // written by the main loop
-volatile TxIndex g_tx_tail = 0;  // written by the UDRE ISR
+// The transmit ring, which the UDRE interrupt (uart_isr.S) empties, hence C linkage.
+extern "C" {
+uint8_t fx_uart_tx[fx::hal::kUartTxBuffer];
+volatile TxIndex fx_uart_tx_head = 0;  // written by the main loop
+volatile TxIndex fx_uart_tx_tail = 0;  // written by the UDRE ISR
+}
+#define g_tx fx_uart_tx
+#define g_tx_head fx_uart_tx_head
+#define g_tx_tail fx_uart_tx_tail
+
+namespace {
 uint8_t g_rx[fx::hal::kUartRxBuffer];
 volatile uint8_t g_rx_head = 0;
 volatile uint8_t g_rx_tail = 0;
@@ -30,15 +39,7 @@ constexpr TxIndex kTxMask = static_cast<TxIndex>(fx::hal::kUartTxBuffer - 1);
 constexpr uint8_t kRxMask = fx::hal::kUartRxBuffer - 1;
 }  // namespace
 
-ISR(FX_UART_UDRE_VECT) {
-  const TxIndex tail = g_tx_tail;
-  if (tail == g_tx_head) {
-    UCSR0B &= ~_BV(UDRIE0);  // nothing left: stop the interrupt
-    return;
-  }
-  UDR0 = g_tx[tail];
-  g_tx_tail = static_cast<TxIndex>((tail + 1) & kTxMask);
-}
+// FX_UART_UDRE_VECT, the interrupt that sends the ring's bytes, is in uart_isr.S.
 
 ISR(FX_UART_RX_VECT) {
   const uint8_t status = UCSR0A;

@@ -2,16 +2,13 @@
 #pragma once
 #include <stdint.h>
 
+#include "uart_isr.h"
+
 namespace fx {
 namespace hal {
 
-// Powers of two (the index wraps by a mask). The transmit buffer absorbs bursts of samples
-// that come closer than the line can carry: RAW + ATTITUDE are 72 bytes a sample.
-#if defined(__AVR_ATmega2560__)
-constexpr uint16_t kUartTxBuffer = 1024;
-#else
-constexpr uint16_t kUartTxBuffer = 256;  // the Uno's 2 KB: the stack needs the rest
-#endif
+// Powers of two (the index wraps by a mask); the transmit buffer's size is in uart_isr.h.
+constexpr uint16_t kUartTxBuffer = FX_UART_TX_SIZE;
 constexpr uint8_t kUartRxBuffer = 128;
 
 void uart_init(uint32_t baud);
