@@ -91,13 +91,21 @@ uint32_t micros() {
   // the timer already wrapped.
   if ((TIFR1 & _BV(TOV1)) && ticks < 0x8000) ++ovf;
   SREG = sreg;
-  // (ovf << 15) | (ticks >> 1), written so that avr-gcc moves bytes instead of running a
-  // 15-step shift loop (~100 cycles a call, ~8 calls a sample): the words side by side, one
-  // shift right, and bit 16 of ovf back into bit 31
-  uint32_t t = (ovf << 16) | ticks;
-  t >>= 1;
-  if (ovf & 0x10000ul) t |= 0x80000000ul;
-  return t;
+  // (ovf << 15) | (ticks >> 1): ovf's low three bytes and ticks as one 40-bit value shifted
+  // right once, of which the low 32 bits are the microseconds, moved into ovf's registers:
+  // seven instructions (avr-gcc's 32-bit form of the same took ~20, its plain shift a
+  // 15-step loop, ~100 cycles a call)
+  uint16_t lo = ticks;
+  __asm__(
+      "lsr  %C[o]\n\t"
+      "ror  %B[o]\n\t"
+      "ror  %A[o]\n\t"
+      "ror  %B[l]\n\t"
+      "ror  %A[l]\n\t"
+      "movw %C[o], %A[o]\n\t"
+      "movw %A[o], %A[l]"
+      : [o] "+r"(ovf), [l] "+r"(lo));
+  return ovf;
 }
 
 }  // namespace hal
