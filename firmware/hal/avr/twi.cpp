@@ -219,7 +219,8 @@ void Twi::init(uint32_t scl_hz) {
 // over, plus 500 us for START/STOP and latency, in ticks; at most 30 ms (the timer wraps at
 // 32.8 ms), which only a transfer of more than 160 bytes at 100 kHz would reach (it takes
 // 23 ms at most even then).
-uint16_t Twi::budget_ticks(uint8_t nbytes) const {
+// Out of line: arm() and arm_second() call it too.
+__attribute__((noinline)) uint16_t Twi::budget_ticks(uint8_t nbytes) const {
   const uint32_t span = 1000u + static_cast<uint32_t>(nbytes) * byte_ticks_x2_;
   return span > 60000u ? 60000u : static_cast<uint16_t>(span);
 }
@@ -400,20 +401,22 @@ void Twi::recover() {
   init(scl_hz_);
 }
 
-BusResult Twi::write_reg(uint8_t addr7, uint8_t reg, uint8_t value) {
+}  // namespace hal
+
+// fx::Bus (drivers/bus.h) on the TWI master: the board's one bus is a hal::Twi.
+BusResult Bus::write_reg(uint8_t addr7, uint8_t reg, uint8_t value) {
   const uint8_t tx[2] = {reg, value};
-  return transfer(addr7, tx, 2, nullptr, 0);
+  return static_cast<hal::Twi*>(this)->transfer(addr7, tx, 2, nullptr, 0);
 }
 
-BusResult Twi::read_regs(uint8_t addr7, uint8_t reg, uint8_t* out, uint8_t n) {
-  return transfer(addr7, &reg, 1, out, n);
+BusResult Bus::read_regs(uint8_t addr7, uint8_t reg, uint8_t* out, uint8_t n) {
+  return static_cast<hal::Twi*>(this)->transfer(addr7, &reg, 1, out, n);
 }
 
-void Twi::delay_ms(uint16_t ms) {
-  const uint32_t t0 = micros();
-  while (micros() - t0 < 1000UL * ms) {
+void Bus::delay_ms(uint16_t ms) {
+  const uint32_t t0 = hal::micros();
+  while (hal::micros() - t0 < 1000UL * ms) {
   }
 }
 
-}  // namespace hal
 }  // namespace fx
