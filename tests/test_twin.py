@@ -352,6 +352,31 @@ def test_avr_and_twin_agree_with_the_bias_sum_at_its_rail(emulator, board, sign)
     assert np.all(host.gyro_bias_q16[:8] == 0) and host.gyro_bias_q16[8, 0] != 0
 
 
+@pytest.mark.parametrize("case", ["rail_x_3579us", "rails_1khz"])
+def test_avr_and_twin_agree_on_the_normalised_increment_at_its_edges(emulator, board, case):
+    """The increment normalised in place (normalised_increment) at the ends of its range.
+    rail_x_3579us: kdt is 0xFFFF, so the x rail gives p_x at 32766-32767 units, and with
+    the estimate 60 deg off (u_0 = 0.5) and beta_q16 8000 the scale 1 + g exceeds 1: p'_x
+    saturates. rails_1khz: all three rails at 1 kHz put |p_v|^2's high word above 0x4000,
+    which only the bound of k >= 6 lets through."""
+    n = 48
+    if case == "rail_x_3579us":
+        dt_us, rail, settings = 3579, (32767, 0, 0), twin.TwinSettings(beta_q16=8000)
+    else:
+        dt_us, rail, settings = 1000, (32767, -32768, 32767), twin.TwinSettings()
+    g = np.tile(rail, (n, 1))
+    g[0] = 0
+    a = np.tile([0, 0, -8192], (n, 1))
+    a[0] = np.rint([-np.sin(np.radians(60)) * 8192, 0, -np.cos(np.radians(60)) * 8192])
+    m = np.zeros((n, 3), int)
+    valid = np.zeros(n, bool)
+    dt = np.full(n, dt_us)
+    avr = twin.run_on_avr(g, a, m, valid, dt, settings, board=board)
+    host = twin.run(g, a, m, valid, dt, settings)
+    assert_bit_equal(avr, host)
+    assert np.all(host.flags[1:] & ref.FLAG_GYRO_SATURATED)
+
+
 def test_avr_core_functions_agree_bit_for_bit(emulator, board):
     rng = np.random.default_rng(12)
     n = 4000

@@ -206,6 +206,10 @@ FX_AT(AhrsFxDt, out_shift, D_OUT_SHIFT);
 FX_AT(AhrsFxDt, p_max, D_P_MAX);
 FX_AT(AhrsFxDt, kdt_frac, D_KDT_FRAC);
 FX_AT(AhrsFxDt, kdt_acc, D_KDT_ACC);
+FX_AT(AhrsFxDt, norm_mb, D_NORM_MB);
+FX_AT(AhrsFxDt, norm_m, D_NORM_M);
+FX_AT(AhrsFxDt, norm_mk, D_NORM_MK);
+FX_AT(AhrsFxDt, norm_top, D_NORM_TOP);
 static_assert(sizeof(AhrsFxDt) == DTC_SIZE, "AhrsFxDt size (core/avr/ahrs_fx_avr.h)");
 FX_AT(Work, q, K_Q);
 FX_AT(Work, r, K_R);
@@ -236,8 +240,9 @@ static_assert(F_INIT == kAhrsInitialising && F_MAG_UNUSED == kAhrsMagUnused &&
               "the flags of core/avr/ahrs_fx_avr.h");
 FX_AT(AhrsFx, bias_sum_q12, S_BIAS_SUM);
 FX_AT(AhrsFx, bias_count, S_BIAS_COUNT);
+FX_AT(AhrsFx, norm_count, S_NORM_COUNT);
 #undef FX_AT
-static_assert(sizeof(AhrsFx) == 138, "AhrsFx size (ahrs_fx.h)");
+static_assert(sizeof(AhrsFx) == 149, "AhrsFx size (ahrs_fx.h)");
 static_assert(kFieldMemoDtUs == FIELD_MEMO_DT_US, "core/avr/ahrs_fx_avr.h");
 #endif
 
@@ -390,12 +395,60 @@ __attribute__((noinline)) uint8_t increment(AhrsFx* s, Work* k, const int16_t gy
 
 #endif
 
+// |q| = 1 kept by the increment (docs/filter.md): on 15 samples in 16, p becomes p' with
+// 1 + p' = (1 + p) / |1 + p| to second order, so that q + q (x) p' needs no normalisation.
+// With b = |p_v|^2 and N = |1 + p| = sqrt((1 + p_0)^2 + b):
+//   1 + g  = 1 / N             = 1 - p_0 + p_0^2 - b/2 + 3/2 p_0 b + 3/8 b^2 + O(p^3)
+//   1 + p'_0 = (1 + p_0) / N   = 1 - b/2 + p_0 b + 3/8 b^2 + O(p^3),    p'_v = p_v (1 + g).
+// |1 + p'| is then 1 within 2e-7 at the largest steps the bounds below let through, and
+// the rotation's angle, which depends on |p'_v| / (1 + p'_0) alone, is (1 + p)'s within
+// 5e-8 of itself. The rest and the roundings |q| drifts by until the next measurement
+// (normalize_q: every 16th sample, and wherever the bounds fail).
+// p_v's correction is rounded with its residue carried in p_resid, as p itself is.
+const uint8_t kNormEvery = 16;
+#if defined(__AVR__)
+static_assert(kNormEvery == NORM_EVERY, "core/avr/ahrs_fx_avr.h");
+#else
+bool normalised_increment(AhrsFx* s, Work* k) {
+  const AhrsFxDt& d = s->dtc[s->dt_slot];
+  if (++s->norm_count >= kNormEvery) {
+    s->norm_count = 0;
+    return false;
+  }
+  if (d.norm_top == 0) return false;
+  uint32_t b2 = 0;  // b in units^2 (2^-2S rad^2)
+  for (uint8_t i = 1; i < 4; ++i) b2 += static_cast<uint32_t>(mul_ss(k->p[i], k->p[i]));
+  const uint16_t h = static_cast<uint16_t>(b2 >> 16);    // b 2^(2k + 14), k = S - 15
+  if ((h >> 8) >= d.norm_top) return false;             // b < 2^-9
+  // p_0, Q24: |p0| < 2^13 (|p_0| < 2^-11 rad), where dt_changed sets norm_top
+  const int32_t p0 = static_cast<int32_t>(k->p[0]) * d.norm_m;
+  // Q24: B = b / 2 (< 2^14); W = 3/8 b^2 = 3/2 B^2 and p_0^2 from B's and p_0's high bytes
+  // (within 0.3 of their Q24 units); Ph = p_0 B 2^-8 (|Ph| < 2^11)
+  const int16_t B = static_cast<int16_t>((static_cast<uint32_t>(h) * d.norm_mb) >> 8);
+  const int16_t bh = static_cast<int16_t>(B >> 8), ph = static_cast<int16_t>(p0 >> 8);
+  const int16_t W = static_cast<int16_t>((3 * bh * bh) >> 9);
+  const int16_t W0 = static_cast<int16_t>((ph * ph) >> 8);
+  const int16_t Ph = static_cast<int16_t>((p0 * B) >> 16);
+  const int16_t g = static_cast<int16_t>(-p0 - B + W + ((3 * Ph) >> 8) + W0);
+  for (uint8_t i = 1; i < 4; ++i) {
+    const int32_t y = (mul_ss(k->p[i], g) + 128) >> 8;  // p_i g, Q16 units
+    const int32_t t = static_cast<int32_t>(s->p_resid_q16_ob[i]) + y;
+    s->p_resid_q16_ob[i] = static_cast<uint16_t>(t);
+    k->p[i] = sat16(k->p[i] + (t >> 16));
+  }
+  const int32_t p0n = -B + W + (Ph >> 7);              // p'_0, Q24, to units (2^-S)
+  k->p[0] = static_cast<int16_t>((p0n * d.norm_mk + 128) >> 8);
+  return true;
+}
+#endif
+
 // (42): q <- q + q (x) p (Q15 * 2^-S, shifted to Q30 by S - 15), then |q| = 1. Row i of
 // the Hamilton product is q . t with t_j = +-p_(i xor j); kSigns marks the minus signs.
 #if !defined(__AVR__)
 const uint16_t kSigns = 0x428E;
 __attribute__((noinline)) void integrate(AhrsFx* s, Work* k) {
   const AhrsFxDt& c = s->dtc[s->dt_slot];
+  const bool normalised = normalised_increment(s, k);
   uint16_t signs = kSigns;
   for (uint8_t i = 0; i < 4; ++i) {
     int16_t t[4];
@@ -406,7 +459,7 @@ __attribute__((noinline)) void integrate(AhrsFx* s, Work* k) {
     const int32_t d = dot4(k->q, t);
     s->q_q30[i] += c.out_shift < 0 ? d * 2 : shr_n(d + c.out_round, static_cast<uint8_t>(c.out_shift));
   }
-  normalize_q(s->q_q30);
+  if (!normalised) normalize_q(s->q_q30);
 }
 #endif
 
@@ -462,6 +515,20 @@ __attribute__((noinline)) void dt_changed(const AhrsFx* s, AhrsFxDt* d, uint16_t
   d->out_shift = out_shift;
   d->out_round = out_shift > 0 ? static_cast<int32_t>(1u << (out_shift - 1)) : 0;
   d->p_max = sh >= 15 ? static_cast<int16_t>(1u << (29 - sh)) : static_cast<int16_t>(32767);
+  // normalised_increment's constants, k = out_shift; hi16(|p_v|^2) < 2^(2k + 5), i.e.
+  // |p_v| < 2^(S - 4.5), bounds h's high byte: 2^(2k - 3), none from k = 6 on
+  d->norm_top = 0;
+  d->norm_mb = 0;
+  d->norm_m = d->norm_mk = 0;
+  if (out_shift >= 2 && out_shift <= 7) {
+    d->norm_mk = static_cast<uint8_t>(1u << (out_shift - 1));
+    d->norm_mb = static_cast<uint16_t>(1u << (17 - 2 * out_shift));
+    d->norm_m = static_cast<uint8_t>(1u << (9 - out_shift));
+    d->norm_top = out_shift >= 6 ? 0xFF : static_cast<uint8_t>(1u << (2 * out_shift - 3));
+    // |p_0| <= bdt / 2^17 + 1 (|u_0| <= 1, the residue below one unit): p_0 2^(9 - k), Q24,
+    // stays below 2^13 when bdt >> 17 is below 2^(4 + k) - 2
+    if ((d->bdt >> 17) >= (1ul << (4 + out_shift)) - 2u) d->norm_top = 0;
+  }
 #endif
 }
 
@@ -611,6 +678,7 @@ void ahrs_fx_init(AhrsFx* s, const AhrsFxSettings* c) {
     s->bias_sum_q12[i] = 0;
   }
   s->bias_count = 0;
+  s->norm_count = 0;
   s->zeta_on = c->zeta_q24 != 0;
   // |f|^2 bounds in counts^2: (1 g -+ rejection)^2, 1 g = 16384 >> AFS_SEL counts
   const uint16_t lsb = static_cast<uint16_t>(16384u >> (c->accel_fs & 3u));

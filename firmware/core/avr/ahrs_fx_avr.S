@@ -245,11 +245,24 @@ correct_q:
   std   Y+\off+3, \a3
 .endm
 
-; integrate_body (s r24:r25, k r22:r23, the dt constants r20:r21) -> r24
-; (42) q <- q + q (x) p (q's Q15 copy s->q_q15, p k->p), shifted to Q30, then the
-; small-step renormalisation of normalize_q's first pass, which makes s->q_q15 anew.
-; Returns 1 (without renormalising) when |q|^2 - 1 is too large for it: the caller then
-; runs normalize_q.
+; Y+S_Q15+off = q30_to_q15(r24-r27)
+.macro Q15_ST off
+  Q15_STEPS 78f
+  brvc  79f
+78:
+  rcall q15_sat
+  movw  r26, r24
+79:
+  std   Y+S_Q15+\off, r26
+  std   Y+S_Q15+\off+1, r27
+.endm
+
+; integrate_body (s r24:r25, k r22:r23, the dt constants r20:r21; T set when ni_body has
+; normalised p) -> r24
+; (42) q <- q + q (x) p (q's Q15 copy s->q_q15, p k->p), shifted to Q30, then with T the
+; Q15 copy of q alone, else the small-step renormalisation of normalize_q's first pass,
+; which makes s->q_q15 anew. Returns 1 (without renormalising) when |q|^2 - 1 is too
+; large for it: the caller then runs normalize_q.
 .type integrate_body, @function
 integrate_body:
   movw  r28, r24                ; Y = s
@@ -328,7 +341,20 @@ integrate_body:
   ADD_Q r6, r7, r8, r9, 4
   ADD_Q r10, r11, r12, r13, 8
   ADD_Q r24, r25, r26, r27, 12
-  ; (on into renorm_body, q in the accumulators)
+  brtc  renorm_body             ; (T: p was normalised, ni_body: |q| stays 1)
+  Q15_ST 6                      ; s->q_q15 from the registers
+  movw  r24, r10
+  movw  r26, r12
+  Q15_ST 4
+  movw  r24, r6
+  movw  r26, r8
+  Q15_ST 2
+  movw  r24, r2
+  movw  r26, r4
+  Q15_ST 0
+  clr   r24
+  ret
+  ; (else on into renorm_body, q in the accumulators)
 .size integrate_body, .-integrate_body
 
 ; renorm_body (Y = q, also in r2-r5, r6-r9, r10-r13, r24-r27; ZERO = 0) -> r24:
@@ -1707,6 +1733,8 @@ bias_flush:
 
 .type increment_body, @function
 increment_body:
+  push  r16                     ; the dt constants, for ni_body
+  push  r17
   clr   ZERO
   movw  r28, r24                ; Y = s
   movw  r30, r22                ; Z = k
@@ -1768,9 +1796,11 @@ increment_body:
   INC_STEP 1, 1
   INC_STEP 2, 1
   INC_STEP 3, 1
-  mov   r24, r14
-  ret
+  pop   r17
+  pop   r16
+  rjmp  ni_body
 .size increment_body, .-increment_body
+
 
 ; r10-r13 |= |v| for v in a0-a3 (r6-r9 scratch)
 .macro ABS_OR a0, a1, a2, a3
@@ -1955,6 +1985,161 @@ direction_regs:
   sbiw  r28, K_V - K_U          ; Y = u
   rjmp  unit_tail
 .size direction_regs, .-direction_regs
+
+; p'_i (Z+K_P+2i) = sat16(p_i + the carry of p_resid_i + round(p_i g / 2^8)), the new
+; residue's offset binary to p_resid_i (normalised_increment); g in r20:r21
+.macro NI_PV i
+  ldd   r18, Z+K_P+2*\i
+  ldd   r19, Z+K_P+2*\i+1
+  MULSS r2, r3, r4, r5, r18, r19, r20, r21          ; x = p_i g
+  lsl   r2                      ; bit 7: the + 128 of the rounding, as the carry in
+  ldd   r6, Y+S_PRESID+2*\i
+  ldd   r7, Y+S_PRESID+2*\i+1
+  adc   r3, r6
+  adc   r4, r7
+  adc   r5, ZERO                ; t = resid_ob + y: its low word the new resid_ob
+  std   Y+S_PRESID+2*\i, r3
+  std   Y+S_PRESID+2*\i+1, r4
+  mov   r6, r5
+  lsl   r6
+  sbc   r6, r6
+  add   r18, r5                 ; p_i + (t >> 16)
+  adc   r19, r6
+  brvc  78f
+  rcall sat16_sub
+  movw  r18, r16
+78:
+  std   Z+K_P+2*\i, r18
+  std   Z+K_P+2*\i+1, r19
+.endm
+
+; ni_body (Y = s, Z = k, the dt constants r16:r17, increment's clamped flag r14) -> r24 =
+; that flag, T set when p was made p' (normalised_increment, ahrs_fx.cpp: integrate_body
+; then makes q's Q15 copy without measuring |q|). Clobbers r0-r14, r16-r27.
+.if D_NORM_M != D_NORM_MB + 2 || D_NORM_MK != D_NORM_M + 1 || D_NORM_TOP != D_NORM_MK + 1
+.error "ni_body reads norm_mb, norm_m, norm_mk and norm_top in a row"
+.endif
+.type ni_body, @function
+ni_body:
+  clt
+  mov   r24, r14
+  movw  r26, r28
+  subi  r26, lo8(-(S_NORM_COUNT))
+  sbci  r27, hi8(-(S_NORM_COUNT))
+  ld    r18, X
+  inc   r18
+  cpi   r18, NORM_EVERY
+  brlo  1f
+  st    X, ZERO                 ; every 16th: measure |q|
+  ret
+1:
+  st    X, r18
+  push  r14                     ; (the return value)
+  movw  r26, r16
+  adiw  r26, D_NORM_MB
+  ld    r10, X+                 ; norm_mb
+  ld    r11, X+
+  ld    r12, X+                 ; norm_m
+  ld    r13, X+                 ; norm_mk
+  ld    r14, X                  ; norm_top (0: this dt measures)
+  tst   r14
+  brne  3f
+  pop   r24
+  ret
+3:
+  ; p0 = p_0 norm_m (Q24) in r6:r7 (below 2^13 where norm_top is set, dt_changed)
+  ldd   r16, Z+K_P
+  ldd   r17, Z+K_P+1
+  mov   r22, r12
+  mul   r16, r22
+  movw  r6, r0
+  mulsu r17, r22
+  add   r7, r0
+  ; b = |p_v|^2 (units^2) in r2-r5; h = r4:r5, its high byte below norm_top, else measure
+  ldd   r18, Z+K_P+2
+  ldd   r19, Z+K_P+3
+  SQSS  r2, r3, r4, r5, r18, r19
+  ldd   r18, Z+K_P+4
+  ldd   r19, Z+K_P+5
+  SQACC r2, r3, r4, r5, r18, r19
+  ldd   r18, Z+K_P+6
+  ldd   r19, Z+K_P+7
+  SQACC r2, r3, r4, r5, r18, r19
+  cp    r5, r14
+  brlo  6f
+  pop   r24
+  ret
+6:
+  ; B = (h norm_mb) >> 8 (Q24, < 2^14) in r10:r11
+  UMUL  r24, r25, r26, r27, r4, r5, r10, r11
+  mov   r10, r25
+  mov   r11, r26
+  ; W = (3 bh^2) >> 9 in r3, bh = B's high byte
+  mul   r11, r11
+  movw  r2, r0
+  lsl   r0
+  rol   r1
+  add   r2, r0
+  adc   r3, r1
+  lsr   r3
+  ; W0 = (ph^2) >> 8 in r9, ph = p0's high byte
+  mov   r16, r7
+  muls  r16, r16
+  mov   r9, r1
+  ; Ph = (p0 B) >> 16 in r26:r27
+  movw  r16, r6
+  movw  r18, r10
+  MULSS r24, r25, r26, r27, r16, r17, r18, r19
+  ; g = -p0 - B + W + ((3 Ph) >> 8) + W0 in r20:r21
+  movw  r24, r26
+  lsl   r24
+  rol   r25
+  add   r24, r26
+  adc   r25, r27                ; 3 Ph
+  mov   r20, r3
+  clr   r21
+  add   r20, r9
+  adc   r21, ZERO
+  mov   r22, r25
+  lsl   r22
+  sbc   r22, r22
+  add   r20, r25
+  adc   r21, r22
+  sub   r20, r6
+  sbc   r21, r7
+  sub   r20, r10
+  sbc   r21, r11
+  ; p'_0 = ((-B + W + (Ph >> 7)) norm_mk + 128) >> 8
+  lsl   r26
+  rol   r27                     ; Ph >> 7 in r27
+  mov   r16, r3
+  clr   r17
+  mov   r22, r27
+  lsl   r22
+  sbc   r22, r22
+  add   r16, r27
+  adc   r17, r22
+  sub   r16, r10
+  sbc   r17, r11
+  mov   r22, r13
+  mul   r16, r22
+  movw  r2, r0
+  mulsu r17, r22
+  add   r3, r0
+  mov   r4, r1
+  adc   r4, ZERO
+  lsl   r2
+  adc   r3, ZERO
+  adc   r4, ZERO
+  std   Z+K_P, r3
+  std   Z+K_P+1, r4
+  NI_PV 1
+  NI_PV 2
+  NI_PV 3
+  set
+  pop   r24
+  ret
+.size ni_body, .-ni_body
 
 
 ; six bytes from the pointer register `from` to `to` (both advanced); clobbers r0, r19
@@ -2536,6 +2721,69 @@ fx_avr_dt_changed:
   ST32  D_OUT_ROUND
   std   Y+D_P_MAX, r22
   std   Y+D_P_MAX+1, r23
+  ; normalised_increment's constants for k = out_shift in [2, 7] (else 0): norm_mb =
+  ; 2^(17 - 2k), norm_m = 2^(9 - k), norm_mk = 2^(k - 1), norm_top = 2^(2k - 3) or 0xFF
+  ; from k = 6 on
+  ldd   r20, Y+D_OUT_SHIFT
+  clr   r22
+  clr   r23
+  clr   r24
+  clr   r25
+  clr   r26
+  cpi   r20, 2
+  brlt  16f
+  cpi   r20, 8
+  brge  16f
+  ldi   r25, 2                  ; norm_mk = 2^(k - 1): 2 << (k - 2)
+  ldi   r24, 0x80               ; norm_m = 2^(9 - k): 2^7 >> (k - 2)
+  ldi   r26, 2                  ; norm_top = 2^(2k - 3): 2 << 2 (k - 2)
+  ldi   r22, 0x00
+  ldi   r23, 0x20               ; norm_mb = 2^(17 - 2k): 2^13 >> 2 (k - 2)
+  mov   r21, r20
+14:
+  cpi   r21, 2
+  breq  15f
+  lsl   r25
+  lsr   r24
+  lsl   r26
+  lsl   r26
+  lsr   r23
+  ror   r22
+  lsr   r23
+  ror   r22
+  dec   r21
+  rjmp  14b
+15:
+  cpi   r20, 6
+  brlt  17f
+  ldi   r26, 0xFF
+17:
+  ; none where bdt >> 17 reaches 2^(4 + k) - 2 (|p_0| 2^(9 - k) < 2^13 in ni_body)
+  ldi   r18, 1
+  clr   r19
+  mov   r21, r20
+  subi  r21, -4
+18:
+  lsl   r18
+  rol   r19
+  dec   r21
+  brne  18b                     ; 2^(4 + k)
+  subi  r18, 2
+  sbci  r19, 0
+  ldd   r0, Y+D_BDT+2           ; bdt >> 16
+  ldd   r21, Y+D_BDT+3
+  lsr   r21
+  ror   r0                      ; bdt >> 17
+  cp    r0, r18
+  cpc   r21, r19
+  brlo  16f
+  clr   r26
+16:
+  std   Y+D_NORM_MB, r22
+  std   Y+D_NORM_MB+1, r23
+  std   Y+D_NORM_M, r24
+  std   Y+D_NORM_MK, r25
+  std   Y+D_NORM_TOP, r26
   pop   r29
   pop   r28
   pop   r17
