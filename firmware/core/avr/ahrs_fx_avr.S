@@ -245,6 +245,18 @@ correct_q:
   std   Y+\off+3, \a3
 .endm
 
+; a0-a3 = (a0-a3 + 8) >> 4 (arithmetic): ((a >> 3) + 1) >> 1, the last bit out the carry in
+.macro SHR4_ROUND a0, a1, a2, a3
+  ASR32 \a0, \a1, \a2, \a3
+  ASR32 \a0, \a1, \a2, \a3
+  ASR32 \a0, \a1, \a2, \a3
+  ASR32 \a0, \a1, \a2, \a3
+  adc   \a0, ZERO
+  adc   \a1, ZERO
+  adc   \a2, ZERO
+  adc   \a3, ZERO
+.endm
+
 ; Y+S_Q15+off = q30_to_q15(r24-r27)
 .macro Q15_ST off
   Q15_STEPS 78f
@@ -317,6 +329,18 @@ integrate_body:
   SHL32 r24, r25, r26, r27
   rjmp  4f
 1:
+  cpi   r20, 4
+  breq  3f
+  rjmp  2f
+3:
+  ; out_shift 4 (100 Hz at the default ranges): (acc + 8) >> 4 as three steps in line,
+  ; then the fourth with the bit it shifts out added back (the same integers)
+  SHR4_ROUND r2, r3, r4, r5
+  SHR4_ROUND r6, r7, r8, r9
+  SHR4_ROUND r10, r11, r12, r13
+  SHR4_ROUND r24, r25, r26, r27
+  rjmp  4f
+2:
   ldd   r16, Z+D_OUT_ROUND+0
   ldd   r17, Z+D_OUT_ROUND+1
   ldd   r18, Z+D_OUT_ROUND+2
