@@ -47,9 +47,9 @@ class App {
   void refuse_line(const char* why_P);
 
   // App lives once, in static storage (main.cpp), so every member without an initializer
-  // starts at zero. The small, often used members come first: within 64 bytes of `this`
-  // the AVR reaches them with a two-byte ldd/std, further away each access costs a pointer
-  // adjustment (about 300 bytes of flash in all).
+  // starts at zero. With link-time optimisation the AVR reaches each member at its
+  // absolute address (lds/sts), so their order costs nothing; reached through a pointer
+  // instead, the image is ~670 B larger.
   State state_;  // kStarting
   bool mag_ok_;
   Fault fault_;  // kNone
