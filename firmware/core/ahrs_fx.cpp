@@ -400,11 +400,13 @@ __attribute__((noinline)) uint8_t increment(AhrsFx* s, Work* k, const int16_t gy
 // With b = |p_v|^2 and N = |1 + p| = sqrt((1 + p_0)^2 + b):
 //   1 + g  = 1 / N             = 1 - p_0 + p_0^2 - b/2 + 3/2 p_0 b + 3/8 b^2 + O(p^3)
 //   1 + p'_0 = (1 + p_0) / N   = 1 - b/2 + p_0 b + 3/8 b^2 + O(p^3),    p'_v = p_v (1 + g).
-// |1 + p'| is then 1 within 2e-7 at the largest steps the bounds below let through, and
-// the rotation's angle, which depends on |p'_v| / (1 + p'_0) alone, is (1 + p)'s within
-// 5e-8 of itself. The rest and the roundings |q| drifts by until the next measurement
+// With the 16-bit terms below, at the largest steps the bounds let through, |1 + p'| is 1
+// within 1.3e-7 and the rotation's angle, which depends on |p'_v| / (1 + p'_0) alone, is
+// (1 + p)'s within a relative 1e-7 (at k = 2, 25 Hz, 2e-6 and 1e-7: h's unit is coarse
+// there). p'_0's rounding to p's unit adds up to half a unit to both (1e-6 at 100 Hz), at
+// random from step to step; p_v's correction is rounded with its residue carried in
+// p_resid, as p itself is. What is left |q| drifts by until the next measurement
 // (normalize_q: every 16th sample, and wherever the bounds fail).
-// p_v's correction is rounded with its residue carried in p_resid, as p itself is.
 const uint8_t kNormEvery = 16;
 #if defined(__AVR__)
 static_assert(kNormEvery == NORM_EVERY, "core/avr/ahrs_fx_avr.h");
