@@ -1269,27 +1269,24 @@ sqrt_sub:
 .endm
 .size row3_sub, .-row3_sub
 
-; k->e[i] = q30_to_q15(bx r[i] + hz r[6 + i]) with Y = k + 2 i (advanced by 2), bx
-; r16:r17, hz r18:r19. Clobbers r20-r27.
-.type e_row, @function
-e_row:
-  ldd   r20, Y+K_R
-  ldd   r21, Y+K_R+1
-  ldd   r22, Y+K_R+12
-  ldd   r23, Y+K_R+13
+; k->e[i] = q30_to_q15(bx r[i] + hz r[6 + i]) (Y = k), bx r16:r17, hz r18:r19. Clobbers
+; r20-r27.
+.macro E_ROW i
+  ldd   r20, Y+K_R+2*\i
+  ldd   r21, Y+K_R+2*\i+1
+  ldd   r22, Y+K_R+12+2*\i
+  ldd   r23, Y+K_R+12+2*\i+1
   MULSS r24, r25, r26, r27, r16, r17, r20, r21
   MACC  r24, r25, r26, r27, r18, r19, r22, r23
-  Q15_HEAD 1f                   ; q15_of in line
-  movw  r24, r26
-3:
-  std   Y+K_E, r24
-  std   Y+K_E+1, r25
-  adiw  r28, 2
-  ret
-1:
+  Q15_STEPS 76f                 ; q15_of in line
+  brvc  77f
+76:
   rcall q15_sat
-  rjmp  3b
-.size e_row, .-e_row
+  movw  r26, r24
+77:
+  std   Y+K_E+2*\i, r26
+  std   Y+K_E+2*\i+1, r27
+.endm
 
 ; v (k->v) = c x m / 2, or += it (op HALF_ST or HALF_ADD), or in r2-r13 alone (HALF_REG,
 ; HALF_ADD_REG): c and m the Q15 vectors at Y+c_off and Y+m_off (Y = k)
@@ -1417,10 +1414,9 @@ gradient_body:
   ; e_i = q30_to_q15(bx r0i + hz r2i)
   movw  r16, r12
   movw  r18, r10
-  rcall e_row
-  rcall e_row
-  rcall e_row
-  sbiw  r28, 6
+  E_ROW 0
+  E_ROW 1
+  E_ROW 2
   ; s += (bx sat16(m_x - e_x) + hz sat16(m_z - e_z)) >> 3
   M_MINUS_E 0
   movw  r18, r12
