@@ -808,20 +808,11 @@ rsqrt16:
   ret
 .size rsqrt16, .-rsqrt16
 
-; r4:r5 = the output word of unit_from_normalized for p = g y (r2-r5) and k = 1:
-; sat16((p + 0x4000) >> 15) (k = 0, hi16(p + 0x8000), is in UNIT_OUT). Clobbers r18.
-.type unit_round, @function
-unit_round:
-  ldi   r18, 0x40
-  add   r3, r18
-  adc   r4, ZERO
-  adc   r5, ZERO
-  lsl   r3
-  rol   r4
-  rol   r5                      ; bit 31 of p + 0x4000 in C; V = N xor C: beyond int16
-  brvs  1f
-  ret
-1:
+; r4:r5 = the saturation of unit_from_normalized's output word for k = 1, sat16((p +
+; 0x4000) >> 15), after UNIT_OUT's steps found it beyond int16 (V): by C, bit 31 of
+; p + 0x4000. Clobbers r18.
+.type unit_round_sat, @function
+unit_round_sat:
   brcs  2f
   ldi   r18, 0xFF               ; >= 2^15: 32767
   mov   r4, r18
@@ -833,7 +824,7 @@ unit_round:
   ldi   r18, 0x80
   mov   r5, r18
   ret
-.size unit_round, .-unit_round
+.size unit_round_sat, .-unit_round_sat
 
 ; Y+ = the output word for g (gl:gl+1) times y (r20:r21)
 .macro UNIT_OUT gl, gh
@@ -852,7 +843,15 @@ unit_round:
   adc   r4, r1
   adc   r5, ZERO                ; p = g y
   brtc  73f
-  rcall unit_round              ; k = 1
+  ldi   r18, 0x40               ; k = 1: sat16((p + 0x4000) >> 15)
+  add   r3, r18
+  adc   r4, ZERO
+  adc   r5, ZERO
+  lsl   r3
+  rol   r4
+  rol   r5                      ; bit 31 of p + 0x4000 in C; V = N xor C: beyond int16
+  brvc  74f
+  rcall unit_round_sat
   rjmp  74f
 73:
   lsl   r3                      ; k = 0: hi16(p + 0x8000) = hi16(p) + bit 15 of p
