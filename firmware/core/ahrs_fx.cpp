@@ -207,7 +207,7 @@ FX_AT(AhrsFxDt, p_max, D_P_MAX);
 FX_AT(AhrsFxDt, kdt_frac, D_KDT_FRAC);
 FX_AT(AhrsFxDt, kdt_acc, D_KDT_ACC);
 FX_AT(AhrsFxDt, norm_mb, D_NORM_MB);
-FX_AT(AhrsFxDt, norm_m, D_NORM_M);
+FX_AT(AhrsFxDt, norm_bm, D_NORM_BM);
 FX_AT(AhrsFxDt, norm_mk, D_NORM_MK);
 FX_AT(AhrsFxDt, norm_top, D_NORM_TOP);
 static_assert(sizeof(AhrsFxDt) == DTC_SIZE, "AhrsFxDt size (core/avr/ahrs_fx_avr.h)");
@@ -242,7 +242,7 @@ FX_AT(AhrsFx, bias_sum_q12, S_BIAS_SUM);
 FX_AT(AhrsFx, bias_count, S_BIAS_COUNT);
 FX_AT(AhrsFx, norm_count, S_NORM_COUNT);
 #undef FX_AT
-static_assert(sizeof(AhrsFx) == 149, "AhrsFx size (ahrs_fx.h)");
+static_assert(sizeof(AhrsFx) == 151, "AhrsFx size (ahrs_fx.h)");
 static_assert(kFieldMemoDtUs == FIELD_MEMO_DT_US, "core/avr/ahrs_fx_avr.h");
 #endif
 
@@ -356,6 +356,26 @@ FX_INLINE int32_t resid_of(uint16_t ob) { return static_cast<int32_t>(ob) - 0x80
 // int16 with its residue carried (sigma-delta). i = 0 is the scalar part (gradient only).
 // (The AVR keeps t + 2^15, whose high word is p and low word the new residue's offset
 // binary; and resid + 2^15 - (uint16) bias, whose borrow is -carry.)
+// p_i = round(t / 2^16), t in Q16 p units with the residue in, to int16 with the new
+// residue kept; at most 0.5 rad per axis and step (the first-order step (13) means
+// nothing beyond): returns 1 when clamped
+uint8_t p_round(AhrsFx* s, Work* k, const AhrsFxDt& d, uint8_t i, int32_t t) {
+  int32_t p = (t + 0x8000) >> 16;
+  uint8_t clamped = 0;
+  if (p >= d.p_max) {
+    p = d.p_max;
+    clamped = 1;
+  } else if (p <= -d.p_max) {
+    p = -d.p_max;
+    clamped = 1;
+  }
+  k->p[i] = static_cast<int16_t>(p);
+  const int32_t r = t - p * 65536L;
+  s->p_resid_q16_ob[i] = resid_ob((r >= -32768 && r <= 32767) ? r : 0);
+  return clamped;
+}
+
+// p_1..p_3, the body increment (49), (12), (43)
 __attribute__((noinline)) uint8_t increment(AhrsFx* s, Work* k, const int16_t gyro[3]) {
   AhrsFxDt& d = s->dtc[s->dt_slot];
   // kdt's fraction by sigma-delta: kdt or kdt + 1 this sample, so that the angle
@@ -366,31 +386,24 @@ __attribute__((noinline)) uint8_t increment(AhrsFx* s, Work* k, const int16_t gy
   d.kdt_acc = static_cast<uint8_t>(acc);
   const uint16_t kdt = static_cast<uint16_t>(d.kdt + (acc >> 8));
   uint8_t clamped = 0;
-  for (uint8_t i = 0; i < 4; ++i) {
+  for (uint8_t i = 1; i < 4; ++i) {
     int32_t t = resid_of(s->p_resid_q16_ob[i]) - mulhi_round_s16_u32(k->u[i], d.bdt);  // (43)
-    if (i > 0) {
-      // (49): rate = counts - bias, to whole counts with the residue carried
-      const int32_t bias = s->gyro_bias_q16[i - 1];
-      const int32_t acc = resid_of(s->gyro_resid_q16_ob[i - 1]) - static_cast<uint16_t>(bias);
-      const int32_t carry = (acc + 32768) >> 16;
-      const int16_t rate = sat16(static_cast<int32_t>(gyro[i - 1]) - hi16(bias) + carry);
-      s->gyro_resid_q16_ob[i - 1] = resid_ob(acc - carry * 65536L);
-      t += mul_su(rate, kdt);  // (12): omega dt / 2, in p units with 16 fraction bits
-    }
-    int32_t p = (t + 0x8000) >> 16;
-    // At most 0.5 rad per axis and step: the first-order step (13) means nothing beyond.
-    if (p >= d.p_max) {
-      p = d.p_max;
-      clamped = 1;
-    } else if (p <= -d.p_max) {
-      p = -d.p_max;
-      clamped = 1;
-    }
-    k->p[i] = static_cast<int16_t>(p);
-    const int32_t r = t - p * 65536L;
-    s->p_resid_q16_ob[i] = resid_ob((r >= -32768 && r <= 32767) ? r : 0);
+    // (49): rate = counts - bias, to whole counts with the residue carried
+    const int32_t bias = s->gyro_bias_q16[i - 1];
+    const int32_t acc = resid_of(s->gyro_resid_q16_ob[i - 1]) - static_cast<uint16_t>(bias);
+    const int32_t carry = (acc + 32768) >> 16;
+    const int16_t rate = sat16(static_cast<int32_t>(gyro[i - 1]) - hi16(bias) + carry);
+    s->gyro_resid_q16_ob[i - 1] = resid_ob(acc - carry * 65536L);
+    t += mul_su(rate, kdt);  // (12): omega dt / 2, in p units with 16 fraction bits
+    clamped |= p_round(s, k, d, i, t);
   }
   return clamped;
+}
+
+// p_0, the gradient's scalar part (43), for the samples that measure |q| (integrate)
+__attribute__((noinline)) uint8_t increment_scalar(AhrsFx* s, Work* k) {
+  const AhrsFxDt& d = s->dtc[s->dt_slot];
+  return p_round(s, k, d, 0, resid_of(s->p_resid_q16_ob[0]) - mulhi_round_s16_u32(k->u[0], d.bdt));
 }
 
 #endif
@@ -422,8 +435,9 @@ bool normalised_increment(AhrsFx* s, Work* k) {
   for (uint8_t i = 1; i < 4; ++i) b2 += static_cast<uint32_t>(mul_ss(k->p[i], k->p[i]));
   const uint16_t h = static_cast<uint16_t>(b2 >> 16);    // b 2^(2k + 14), k = S - 15
   if ((h >> 8) >= d.norm_top) return false;             // b < 2^-9
-  // p_0, Q24: |p0| < 2^13 (|p_0| < 2^-11 rad), where dt_changed sets norm_top
-  const int32_t p0 = static_cast<int32_t>(k->p[0]) * d.norm_m;
+  // p_0 = -beta dt u_0, Q24, straight from u_0: bdt = b2 2^16 and norm_bm = b2 2^(9 - k),
+  // below 2^14 where dt_changed sets norm_top, so |p0| < 2^13 (|p_0| < 2^-11 rad)
+  const int32_t p0 = -((static_cast<int32_t>(k->u[0]) * d.norm_bm) >> 16);
   // Q24: B = b / 2 (< 2^14); W = 3/8 b^2 = 3/2 B^2 and p_0^2 from B's and p_0's high bytes
   // (within 0.3 of their Q24 units); Ph = p_0 B 2^-8 (|Ph| < 2^11)
   const int16_t B = static_cast<int16_t>((static_cast<uint32_t>(h) * d.norm_mb) >> 8);
@@ -448,9 +462,8 @@ bool normalised_increment(AhrsFx* s, Work* k) {
 // the Hamilton product is q . t with t_j = +-p_(i xor j); kSigns marks the minus signs.
 #if !defined(__AVR__)
 const uint16_t kSigns = 0x428E;
-__attribute__((noinline)) void integrate(AhrsFx* s, Work* k) {
+__attribute__((noinline)) void integrate(AhrsFx* s, Work* k, bool normalised) {
   const AhrsFxDt& c = s->dtc[s->dt_slot];
-  const bool normalised = normalised_increment(s, k);
   uint16_t signs = kSigns;
   for (uint8_t i = 0; i < 4; ++i) {
     int16_t t[4];
@@ -520,16 +533,16 @@ __attribute__((noinline)) void dt_changed(const AhrsFx* s, AhrsFxDt* d, uint16_t
   // normalised_increment's constants, k = out_shift; hi16(|p_v|^2) < 2^(2k + 5), i.e.
   // |p_v| < 2^(S - 4.5), bounds h's high byte: 2^(2k - 3), none from k = 6 on
   d->norm_top = 0;
-  d->norm_mb = 0;
-  d->norm_m = d->norm_mk = 0;
+  d->norm_mb = d->norm_bm = 0;
+  d->norm_mk = 0;
   if (out_shift >= 2 && out_shift <= 7) {
     d->norm_mk = static_cast<uint8_t>(1u << (out_shift - 1));
     d->norm_mb = static_cast<uint16_t>(1u << (17 - 2 * out_shift));
-    d->norm_m = static_cast<uint8_t>(1u << (9 - out_shift));
+    d->norm_bm = static_cast<uint16_t>((bdt >> 16) << (9 - out_shift));
     d->norm_top = out_shift >= 6 ? 0xFF : static_cast<uint8_t>(1u << (2 * out_shift - 3));
-    // |p_0| <= bdt / 2^17 + 1 (|u_0| <= 1, the residue below one unit): p_0 2^(9 - k), Q24,
-    // stays below 2^13 when bdt >> 17 is below 2^(4 + k) - 2
-    if ((d->bdt >> 17) >= (1ul << (4 + out_shift)) - 2u) d->norm_top = 0;
+    // p_0 from u_0 needs bdt's usual form, b2 2^16 (the default rates), and |p_0 2^24|
+    // = |u_0| norm_bm / 2^16 below 2^13: norm_bm below 2^14
+    if ((bdt & 0xFF00FFFFul) != 0 || d->norm_bm >= 0x4000u) d->norm_top = 0;
   }
 #endif
 }
@@ -756,8 +769,11 @@ uint8_t ahrs_fx_update(AhrsFx* s, const ImuRaw& raw, uint32_t dt_us) {
     if (normalize_n(g32, 4, gs) != kNoExponent) unit_from_normalized(gs, 4, k.u);  // (44)
   }
   if (s->zeta_on && accel_ok) bias_step(s, &k);  // (47), (48)
-  if (increment(s, &k, raw.gyro)) flags |= kAhrsDtClamped;  // (49), (12), (43)
-  integrate(s, &k);                                          // (42)
+  uint8_t clamped = increment(s, &k, raw.gyro);              // (49), (12), (43): p_v
+  const bool normalised = normalised_increment(s, &k);        // p' from p_v and u_0, or
+  if (!normalised) clamped |= increment_scalar(s, &k);        // p_0, |q| measured in (42)
+  if (clamped) flags |= kAhrsDtClamped;
+  integrate(s, &k, normalised);                               // (42)
   refresh_q15(s);
   s->flags = static_cast<uint8_t>(flags | keep);
   return s->flags;

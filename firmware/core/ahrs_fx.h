@@ -80,15 +80,15 @@ struct AhrsFxDt {
   uint8_t kdt_frac;   // kdt's next 8 bits, /256
   uint8_t kdt_acc;    // their sigma-delta: a sample uses kdt + the carry of kdt_acc + kdt_frac
   // The normalised increment (ahrs_fx.cpp, normalised_increment), for k = out_shift in
-  // [2, 7]: 2^(17 - 2k), 2^(9 - k), 2^(k - 1), and the bound of hi16(|p_v|^2)'s high
-  // byte (0: this dt always measures |q|)
+  // [2, 7]: 2^(17 - 2k), b2 2^(9 - k) (bdt = b2 2^16), 2^(k - 1), and the bound of
+  // hi16(|p_v|^2)'s high byte (0: this dt always measures |q|)
   uint16_t norm_mb;
-  uint8_t norm_m;
+  uint16_t norm_bm;
   uint8_t norm_mk;
   uint8_t norm_top;
 };
 
-// The whole filter state; the caller owns it (149 bytes on AVR).
+// The whole filter state; the caller owns it (151 bytes on AVR).
 struct AhrsFx {
   int32_t q_q30[4];
   int32_t gyro_bias_q16[3];

@@ -93,6 +93,26 @@
 
 
 
+; The register save of the C-callable cold kernels below (fx_avr_renorm, fx_avr_rotation,
+; fx_avr_unit_n, fx_avr_unit3): PUSH_ALL's and POP_ALL's bytes once. `rcall fx_save_all`
+; pushes r2-r17, r28, r29 and returns to the caller (clobbers r0, r30, r31); the caller
+; ends with `rjmp fx_restore_all`, which pops them and returns from it.
+.type fx_save_all, @function
+fx_save_all:
+#if defined(__AVR_3_BYTE_PC__)
+  pop   r0                      ; (the return address's third byte: 0, code below 128 KB)
+#endif
+  pop   r31
+  pop   r30
+  PUSH_ALL
+  ijmp
+.size fx_save_all, .-fx_save_all
+.type fx_restore_all, @function
+fx_restore_all:
+  POP_ALL
+  ret
+.size fx_restore_all, .-fx_restore_all
+
 ; q30_to_q15's first steps on v in r24-r27: v + 0x4000 (as v - 0xFFFFC000), to `sat` on
 ; signed overflow, else bits 30..15 into r27:r26 and bit 31 into C, to `sat` when they
 ; do not fit int16: when bits 31 and 30 differ, since ROL sets V = N xor C. Either way
@@ -525,7 +545,7 @@ renorm_body:
 .global fx_avr_renorm
 .type fx_avr_renorm, @function
 fx_avr_renorm:
-  PUSH_ALL
+  rcall fx_save_all
   movw  r28, r24
   clr   ZERO
   ld    r2, Y                   ; q into the registers integrate_body leaves it in
@@ -546,8 +566,7 @@ fx_avr_renorm:
   ldd   r27, Y+15
   rcall renorm_body
   clr   r1
-  POP_ALL
-  ret
+  rjmp  fx_restore_all
 .size fx_avr_renorm, .-fx_avr_renorm
 
 
@@ -652,15 +671,14 @@ fx_avr_q15_of4:
 .global fx_avr_rotation
 .type fx_avr_rotation, @function
 fx_avr_rotation:
-  PUSH_ALL
+  rcall fx_save_all
   movw  r20, r24                ; q = k->q
 .if K_Q != 0
 .error "fx_avr_rotation takes k->q at k"
 .endif
   rcall rotation_body
   clr   r1
-  POP_ALL
-  ret
+  rjmp  fx_restore_all
 .size fx_avr_rotation, .-fx_avr_rotation
 .type rotation_body, @function
 rotation_body:
@@ -917,7 +935,7 @@ unit_tail_sum:
 .global fx_avr_unit_n
 .type fx_avr_unit_n, @function
 fx_avr_unit_n:
-  PUSH_ALL
+  rcall fx_save_all
   movw  r30, r24
   mov   r14, r22
   movw  r28, r20
@@ -937,8 +955,7 @@ fx_avr_unit_n:
 1:
   rcall unit_tail
   clr   r1
-  POP_ALL
-  ret
+  rjmp  fx_restore_all
 .size fx_avr_unit_n, .-fx_avr_unit_n
 
 ; uint8_t fx_avr_unit3(const int16_t in[3], uint8_t negate, int16_t out[3]): unit3
@@ -948,12 +965,11 @@ fx_avr_unit_n:
 .global fx_avr_unit3
 .type fx_avr_unit3, @function
 fx_avr_unit3:
-  PUSH_ALL
+  rcall fx_save_all
   clt
   rcall unit3_body
   clr   r1
-  POP_ALL
-  ret
+  rjmp  fx_restore_all
 .size fx_avr_unit3, .-fx_avr_unit3
 
 ; dst = the next int16 at Z (advanced), -32768 read as -32767, negated when r22 != 0;
@@ -1811,13 +1827,12 @@ increment_body:
   brne  4f
   set
 4:
-  INC_STEP 0, 0
   INC_STEP 1, 1
   INC_STEP 2, 1
   INC_STEP 3, 1
   pop   r17
   pop   r16
-  rjmp  ni_body
+  rjmp  ni_body                 ; (which makes p_0, or p')
 .size increment_body, .-increment_body
 
 
@@ -2032,16 +2047,15 @@ direction_regs:
   std   Z+K_P+2*\i+1, r19
 .endm
 
-; ni_body (Y = s, Z = k, the dt constants r16:r17, increment's clamped flag r14) -> r24 =
-; that flag, T set when p was made p' (normalised_increment, ahrs_fx.cpp: integrate_body
-; then makes q's Q15 copy without measuring |q|). Clobbers r0-r14, r16-r27.
-.if D_NORM_M != D_NORM_MB + 2 || D_NORM_MK != D_NORM_M + 1 || D_NORM_TOP != D_NORM_MK + 1
-.error "ni_body reads norm_mb, norm_m, norm_mk and norm_top in a row"
+; ni_body (Y = s, Z = k, the dt constants r16:r17, and from increment_body the clamped
+; flag r14, p_max r6:r7, bdt r10-r13 and its form in T) -> r24 = the clamped flag, T set
+; when p was made p' (normalised_increment, ahrs_fx.cpp: integrate_body then makes q's Q15
+; copy without measuring |q|), else p_0 made (increment_scalar). Clobbers r0-r14, r16-r27.
+.if D_NORM_BM != D_NORM_MB + 2 || D_NORM_MK != D_NORM_BM + 2
+.error "ni_body reads norm_mb, norm_bm and norm_mk in a row"
 .endif
 .type ni_body, @function
 ni_body:
-  clt
-  mov   r24, r14
   movw  r26, r28
   subi  r26, lo8(-(S_NORM_COUNT))
   sbci  r27, hi8(-(S_NORM_COUNT))
@@ -2050,45 +2064,49 @@ ni_body:
   cpi   r18, NORM_EVERY
   brlo  1f
   st    X, ZERO                 ; every 16th: measure |q|
-  ret
+  rjmp  ni_measure
 1:
   st    X, r18
+  movw  r26, r16
+  adiw  r26, D_NORM_TOP
+  ld    r18, X                  ; norm_top (0: this dt measures)
+  tst   r18
+  breq  ni_measure
+  ; b = |p_v|^2 (units^2) in r2-r5; h = r4:r5, its high byte below norm_top, else measure
+  ldd   r20, Z+K_P+2
+  ldd   r21, Z+K_P+3
+  SQSS  r2, r3, r4, r5, r20, r21
+  ldd   r20, Z+K_P+4
+  ldd   r21, Z+K_P+5
+  SQACC r2, r3, r4, r5, r20, r21
+  ldd   r20, Z+K_P+6
+  ldd   r21, Z+K_P+7
+  SQACC r2, r3, r4, r5, r20, r21
+  cp    r5, r18
+  brlo  3f
+ni_measure:                     ; p_0 (increment_scalar), |q| measured by integrate_body
+  INC_STEP 0, 0
+  mov   r24, r14
+  clt
+  ret
+3:
   push  r14                     ; (the return value)
   movw  r26, r16
   adiw  r26, D_NORM_MB
   ld    r10, X+                 ; norm_mb
   ld    r11, X+
-  ld    r12, X+                 ; norm_m
-  ld    r13, X+                 ; norm_mk
-  ld    r14, X                  ; norm_top (0: this dt measures)
-  tst   r14
-  brne  3f
-  pop   r24
-  ret
-3:
-  ; p0 = p_0 norm_m (Q24) in r6:r7 (below 2^13 where norm_top is set, dt_changed)
-  ldd   r16, Z+K_P
-  ldd   r17, Z+K_P+1
-  mov   r22, r12
-  mul   r16, r22
-  movw  r6, r0
-  mulsu r17, r22
-  add   r7, r0
-  ; b = |p_v|^2 (units^2) in r2-r5; h = r4:r5, its high byte below norm_top, else measure
-  ldd   r18, Z+K_P+2
-  ldd   r19, Z+K_P+3
-  SQSS  r2, r3, r4, r5, r18, r19
-  ldd   r18, Z+K_P+4
-  ldd   r19, Z+K_P+5
-  SQACC r2, r3, r4, r5, r18, r19
-  ldd   r18, Z+K_P+6
-  ldd   r19, Z+K_P+7
-  SQACC r2, r3, r4, r5, r18, r19
-  cp    r5, r14
-  brlo  6f
-  pop   r24
-  ret
-6:
+  ld    r12, X+                 ; norm_bm
+  ld    r13, X+
+  ld    r14, X                  ; norm_mk
+  ; p0 = -((u_0 norm_bm) >> 16), p_0 in Q24 (below 2^13 where norm_top is set) in r6:r7
+  ldd   r16, Z+K_U
+  ldd   r17, Z+K_U+1
+  movw  r18, r12
+  MULSS r24, r25, r26, r27, r16, r17, r18, r19
+  clr   r6
+  clr   r7
+  sub   r6, r26
+  sbc   r7, r27
   ; B = (h norm_mb) >> 8 (Q24, < 2^14) in r10:r11
   UMUL  r24, r25, r26, r27, r4, r5, r10, r11
   mov   r10, r25
@@ -2140,7 +2158,7 @@ ni_body:
   adc   r17, r22
   sub   r16, r10
   sbc   r17, r11
-  mov   r22, r13
+  mov   r22, r14
   mul   r16, r22
   movw  r2, r0
   mulsu r17, r22
@@ -2741,12 +2759,13 @@ fx_avr_dt_changed:
   std   Y+D_P_MAX, r22
   std   Y+D_P_MAX+1, r23
   ; normalised_increment's constants for k = out_shift in [2, 7] (else 0): norm_mb =
-  ; 2^(17 - 2k), norm_m = 2^(9 - k), norm_mk = 2^(k - 1), norm_top = 2^(2k - 3) or 0xFF
-  ; from k = 6 on
+  ; 2^(17 - 2k), norm_bm = b2 2^(9 - k) (bdt = b2 2^16), norm_mk = 2^(k - 1), norm_top =
+  ; 2^(2k - 3), or 0xFF from k = 6 on, or 0 unless bdt has that form and norm_bm < 2^14
   ldd   r20, Y+D_OUT_SHIFT
+  clr   r18
+  clr   r19
   clr   r22
   clr   r23
-  clr   r24
   clr   r25
   clr   r26
   cpi   r20, 2
@@ -2754,22 +2773,24 @@ fx_avr_dt_changed:
   cpi   r20, 8
   brge  16f
   ldi   r25, 2                  ; norm_mk = 2^(k - 1): 2 << (k - 2)
-  ldi   r24, 0x80               ; norm_m = 2^(9 - k): 2^7 >> (k - 2)
   ldi   r26, 2                  ; norm_top = 2^(2k - 3): 2 << 2 (k - 2)
-  ldi   r22, 0x00
   ldi   r23, 0x20               ; norm_mb = 2^(17 - 2k): 2^13 >> 2 (k - 2)
+  ldd   r19, Y+D_BDT+2
+  lsr   r19
+  ror   r18                     ; norm_bm = b2 2^(9 - k): b2 2^7 >> (k - 2)
   mov   r21, r20
 14:
   cpi   r21, 2
   breq  15f
   lsl   r25
-  lsr   r24
   lsl   r26
   lsl   r26
   lsr   r23
   ror   r22
   lsr   r23
   ror   r22
+  lsr   r19
+  ror   r18
   dec   r21
   rjmp  14b
 15:
@@ -2777,30 +2798,21 @@ fx_avr_dt_changed:
   brlt  17f
   ldi   r26, 0xFF
 17:
-  ; none where bdt >> 17 reaches 2^(4 + k) - 2 (|p_0| 2^(9 - k) < 2^13 in ni_body)
-  ldi   r18, 1
-  clr   r19
-  mov   r21, r20
-  subi  r21, -4
-18:
-  lsl   r18
-  rol   r19
-  dec   r21
-  brne  18b                     ; 2^(4 + k)
-  subi  r18, 2
-  sbci  r19, 0
-  ldd   r0, Y+D_BDT+2           ; bdt >> 16
+  ldd   r0, Y+D_BDT
+  ldd   r21, Y+D_BDT+1
+  or    r0, r21
   ldd   r21, Y+D_BDT+3
-  lsr   r21
-  ror   r0                      ; bdt >> 17
-  cp    r0, r18
-  cpc   r21, r19
+  or    r0, r21
+  brne  18f                     ; bdt not b2 2^16
+  cpi   r19, 0x40
   brlo  16f
+18:
   clr   r26
 16:
   std   Y+D_NORM_MB, r22
   std   Y+D_NORM_MB+1, r23
-  std   Y+D_NORM_M, r24
+  std   Y+D_NORM_BM, r18
+  std   Y+D_NORM_BM+1, r19
   std   Y+D_NORM_MK, r25
   std   Y+D_NORM_TOP, r26
   pop   r29

@@ -17,13 +17,13 @@
 #define S_BETA_US 64     // uint32_t beta_us_q16
 #define S_ZETA_US 68     // uint32_t zeta_us_q16
 #define S_DTC 76        // AhrsFxDt dtc[2]
-#define DTC_SIZE 26
-#define S_DT_SLOT 128    // uint8_t dt_slot
-#define S_MAG_IN 129     // int16_t mag_in[3]
-#define S_MAG_UNIT 135   // int16_t mag_unit_q15[3]
-#define S_BIAS_SUM 141   // int16_t bias_sum_q12[3]
-#define S_BIAS_COUNT 147 // uint8_t bias_count
-#define S_NORM_COUNT 148 // uint8_t norm_count
+#define DTC_SIZE 27
+#define S_DT_SLOT 130    // uint8_t dt_slot
+#define S_MAG_IN 131     // int16_t mag_in[3]
+#define S_MAG_UNIT 137   // int16_t mag_unit_q15[3]
+#define S_BIAS_SUM 143   // int16_t bias_sum_q12[3]
+#define S_BIAS_COUNT 149 // uint8_t bias_count
+#define S_NORM_COUNT 150 // uint8_t norm_count
 #define NORM_EVERY 16    // kNormEvery (ahrs_fx.cpp)
 #define BIAS_BATCH 8     // kBiasBatch (ahrs_fx.cpp)
 // dt below which the field's unit vector is kept (kFieldMemoDtUs, ahrs_fx.cpp): a
@@ -40,9 +40,9 @@
 #define D_KDT_FRAC 19    // uint8_t kdt_frac
 #define D_KDT_ACC 20     // uint8_t kdt_acc
 #define D_NORM_MB 21     // uint16_t norm_mb
-#define D_NORM_M 23      // uint8_t norm_m
-#define D_NORM_MK 24     // uint8_t norm_mk
-#define D_NORM_TOP 25    // uint8_t norm_top
+#define D_NORM_BM 23     // uint16_t norm_bm
+#define D_NORM_MK 25     // uint8_t norm_mk
+#define D_NORM_TOP 26    // uint8_t norm_top
 
 // fx::ImuRaw
 #define RAW_GYRO 0      // int16_t gyro[3]
