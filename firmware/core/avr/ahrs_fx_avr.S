@@ -1601,11 +1601,11 @@ inc_t_sub:
   ldd   r17, Z+K_U+2*\i+1
   ldd   r2, Y+S_PRESID+2*\i
   ldd   r3, Y+S_PRESID+2*\i+1
-  brtc  70f                                         ; t + 2^15 = resid_ob - u bdt   (43)
-  INC_T_B2
+  brts  70f                                         ; t + 2^15 = resid_ob - u bdt   (43)
+  rcall inc_t_sub
   rjmp  71f
 70:
-  rcall inc_t_sub
+  INC_T_B2
 71:
 .if \gyro
   ; (49): rate = gyro - bias, to whole counts with the residue carried: the borrow of
@@ -1702,9 +1702,10 @@ pstep_lo:
 .size pstep_hi, .-pstep_hi
 
 ; increment_body (s r24:r25, k r22:r23, gyro r20:r21, the mode's FUSE_ZETA and
-; FUSE_ACCEL bits r18, the dt constants r16:r17) -> r24:
-; the bias update (47), (48) when zeta is on and there is a gradient, then increment():
-; returns 1 when p was clamped.
+; FUSE_ACCEL bits r18, the dt constants r16:r17; called from fx_avr_fuse) -> r24:
+; the bias update (47), (48) when zeta is on and there is a gradient, then increment()'s
+; p_1..p_3, then on through ni_body (p_0 or p') and integrate_body, whose result it
+; returns; p's clamped flag goes into fx_avr_fuse's frame (ARG_CLAMPED).
 .if D_KDT_FRAC != D_P_MAX + 2 || D_KDT_ACC != D_KDT_FRAC + 1 || D_BDT != D_KDT + 2
 .error "increment_body reads p_max, kdt_frac, kdt_acc in a row, and kdt then bdt"
 .endif
@@ -2020,6 +2021,23 @@ direction_regs:
   rjmp  unit_tail
 .size direction_regs, .-direction_regs
 
+; fx_avr_fuse keeps its arguments on its own stack frame while the stages run (they use
+; every register): SP+1.. holds s, k, raw, mode, the flags and the clamped flag.
+#define ARG_S 1
+#define ARG_K 3
+#define ARG_RAW 5
+#define ARG_MODE 7
+#define ARG_FLAGS 8
+#define ARG_CLAMPED 9
+; (a word: &s->dtc[s->dt_slot], this sample's dt constants)
+#define ARG_DTC 10
+; the bytes of a return address (fx_avr_fuse's frame seen from a stage it called)
+#if defined(__AVR_3_BYTE_PC__)
+#define RET_BYTES 3
+#else
+#define RET_BYTES 2
+#endif
+
 ; p'_i (Z+K_P+2i) = sat16(p_i + the carry of p_resid_i + round(p_i g / 2^8)), the new
 ; residue's offset binary to p_resid_i (normalised_increment); g in r20:r21
 .macro NI_PV i
@@ -2048,14 +2066,17 @@ direction_regs:
 .endm
 
 ; ni_body (Y = s, Z = k, the dt constants r16:r17, and from increment_body the clamped
-; flag r14, p_max r6:r7, bdt r10-r13 and its form in T) -> r24 = the clamped flag, T set
-; when p was made p' (normalised_increment, ahrs_fx.cpp: integrate_body then makes q's Q15
-; copy without measuring |q|), else p_0 made (increment_scalar). Clobbers r0-r14, r16-r27.
+; flag r14, p_max r6:r7, bdt r10-r13 and its form in T): p made p' (normalised_increment,
+; ahrs_fx.cpp) with T set, so that integrate_body makes q's Q15 copy without measuring
+; |q|, else p_0 made (increment_scalar) with T clear; the clamped flag into fx_avr_fuse's
+; frame (RET_BYTES above its SP: fx_avr_fuse called increment_body), then on into
+; integrate_body (ni_chain), which returns to fx_avr_fuse.
 .if D_NORM_BM != D_NORM_MB + 2 || D_NORM_MK != D_NORM_BM + 2
 .error "ni_body reads norm_mb, norm_bm and norm_mk in a row"
 .endif
 .type ni_body, @function
 ni_body:
+  movw  r8, r16                 ; the dt constants, for integrate_body
   movw  r26, r28
   subi  r26, lo8(-(S_NORM_COUNT))
   sbci  r27, hi8(-(S_NORM_COUNT))
@@ -2088,7 +2109,7 @@ ni_measure:                     ; p_0 (increment_scalar), |q| measured by integr
   INC_STEP 0, 0
   mov   r24, r14
   clt
-  ret
+  rjmp  ni_chain
 3:
   push  r14                     ; (the return value)
   movw  r26, r16
@@ -2119,10 +2140,10 @@ ni_measure:                     ; p_0 (increment_scalar), |q| measured by integr
   add   r2, r0
   adc   r3, r1
   lsr   r3
-  ; W0 = (ph^2) >> 8 in r9, ph = p0's high byte
+  ; W0 = (ph^2) >> 8 in r12, ph = p0's high byte
   mov   r16, r7
   muls  r16, r16
-  mov   r9, r1
+  mov   r12, r1
   ; Ph = (p0 B) >> 16 in r26:r27
   movw  r16, r6
   movw  r18, r10
@@ -2135,7 +2156,7 @@ ni_measure:                     ; p_0 (increment_scalar), |q| measured by integr
   adc   r25, r27                ; 3 Ph
   mov   r20, r3
   clr   r21
-  add   r20, r9
+  add   r20, r12
   adc   r21, ZERO
   mov   r22, r25
   lsl   r22
@@ -2175,7 +2196,14 @@ ni_measure:                     ; p_0 (increment_scalar), |q| measured by integr
   NI_PV 3
   set
   pop   r24
-  ret
+ni_chain:                       ; the clamped flag into fx_avr_fuse's frame, on into
+  movw  r22, r30                ; integrate_body (s, k, the dt constants)
+  in    r30, 0x3D
+  in    r31, 0x3E
+  std   Z+ARG_CLAMPED+RET_BYTES, r24
+  movw  r24, r28
+  movw  r20, r8
+  jmp   integrate_body
 .size ni_body, .-ni_body
 
 
@@ -2193,16 +2221,6 @@ ni_measure:                     ; p_0 (increment_scalar), |q| measured by integr
 .error "AhrsFx::mag_unit_q15 must follow mag_in"
 .endif
 
-; fx_avr_fuse keeps its arguments on its own stack frame while the stages run (they use
-; every register): SP+1.. holds s, k, raw, mode, the flags and the clamped flag.
-#define ARG_S 1
-#define ARG_K 3
-#define ARG_RAW 5
-#define ARG_MODE 7
-#define ARG_FLAGS 8
-#define ARG_CLAMPED 9
-; (a word: &s->dtc[s->dt_slot], this sample's dt constants)
-#define ARG_DTC 10
 .macro ARG reg, off             ; reg = that byte of the frame (Z = SP)
   in    r30, 0x3D
   in    r31, 0x3E
@@ -2529,14 +2547,7 @@ fx_avr_fuse:
   ARGZ  r18, ARG_MODE
   andi  r18, FUSE_ZETA | FUSE_ACCEL
   ARGWZ r16, r17, ARG_DTC
-  call  increment_body
-  in    r30, 0x3D
-  in    r31, 0x3E
-  std   Z+ARG_CLAMPED, r24
-  ARGWZ r24, r25, ARG_S
-  ARGWZ r22, r23, ARG_K
-  ARGWZ r20, r21, ARG_DTC
-  call  integrate_body
+  call  increment_body          ; (on through ni_body into integrate_body, which returns)
   mov   r16, r24                ; 1: normalize_q must finish |q| = 1
   ARG   r24, ARG_FLAGS
   ARGZ  r25, ARG_CLAMPED
