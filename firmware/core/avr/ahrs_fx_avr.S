@@ -1355,41 +1355,51 @@ sqrt_sub:
   rcall sat16_sub
 77:
 .endm
-.type gradient_body, @function
-gradient_body:
-  clr   ZERO
-  movw  r28, r24                ; Y = k
-  mov   r14, r22
-  ldd   r3, Y+K_A+4             ; a_z - e_g,z: 17 bits, the sign S
-  ldd   r4, Y+K_A+5
+; a0-a3 = (a_z - e_g,z) << 14 (Q29), from k (Y): 17 bits, the sign byte in r24, then two
+; bytes to the left and 2 bits to the right. Clobbers r0, r24.
+.macro S_GRAVITY a0, a1, a2, a3
+  ldd   \a1, Y+K_A+4
+  ldd   \a2, Y+K_A+5
   ldd   r0, Y+K_R+16
-  sub   r3, r0
+  sub   \a1, r0
   ldd   r0, Y+K_R+17
-  sbc   r4, r0
+  sbc   \a2, r0
   ldi   r24, 0                  ; (LDI keeps S)
-  brge  3f
+  brge  72f
   ldi   r24, 0xFF
-3:
-  mov   r5, r4                  ; << 14: two bytes, then 2 bits to the right (the sign
-  mov   r4, r3                  ; byte in r24)
-  clr   r3
-  clr   r2
+72:
+  mov   \a3, \a2
+  mov   \a2, \a1
+  clr   \a1
+  clr   \a0
   asr   r24
-  ror   r5
-  ror   r4
-  ror   r3
+  ror   \a3
+  ror   \a2
+  ror   \a1
   asr   r24
-  ror   r5
-  ror   r4
-  ror   r3
+  ror   \a3
+  ror   \a2
+  ror   \a1
+.endm
+; k->s = r2-r5 (Y = k; K_S is beyond LDD's reach)
+.macro ST_S
   ZK    K_S
   std   Z+0, r2
   std   Z+1, r3
   std   Z+2, r4
   std   Z+3, r5
+.endm
+
+.type gradient_body, @function
+gradient_body:
+  clr   ZERO
+  movw  r28, r24                ; Y = k
+  mov   r14, r22
   tst   r14
   brne  1f
-  CROSS_V K_R+12, K_A, HALF_REG  ; 6-DOF: v = e_g x a / 2 (e_g = row 2)
+  S_GRAVITY r2, r3, r4, r5      ; 6-DOF: s = a_z - e_g,z
+  ST_S
+  CROSS_V K_R+12, K_A, HALF_REG  ; v = e_g x a / 2 (e_g = row 2)
   rjmp  direction_regs
 1:
   ldd   r16, Y+K_M+0
@@ -1440,19 +1450,12 @@ gradient_body:
   movw  r18, r10
   MACC  r2, r3, r4, r5, r16, r17, r18, r19
   ASR32 r2, r3, r4, r5
-  ZK    K_S
-  ldd   r0, Z+0
-  add   r2, r0
-  std   Z+0, r2
-  ldd   r0, Z+1
-  adc   r3, r0
-  std   Z+1, r3
-  ldd   r0, Z+2
-  adc   r4, r0
-  std   Z+2, r4
-  ldd   r0, Z+3
-  adc   r5, r0
-  std   Z+3, r5
+  S_GRAVITY r6, r7, r8, r9      ; s = (a_z - e_g,z) + that
+  add   r2, r6
+  adc   r3, r7
+  adc   r4, r8
+  adc   r5, r9
+  ST_S
   CROSS_V K_R+12, K_A, HALF_ST   ; v = e_g x a / 2
   CROSS_V K_E, K_M, HALF_ADD_REG ; v += e x m / 2
   rjmp  direction_regs
