@@ -435,24 +435,24 @@ bool normalised_increment(AhrsFx* s, Work* k) {
   for (uint8_t i = 1; i < 4; ++i) b2 += static_cast<uint32_t>(mul_ss(k->p[i], k->p[i]));
   const uint16_t h = static_cast<uint16_t>(b2 >> 16);    // b 2^(2k + 14), k = S - 15
   if ((h >> 8) >= d.norm_top) return false;             // b < 2^-9
-  // p_0 = -beta dt u_0, Q24, straight from u_0: bdt = b2 2^16 and norm_bm = b2 2^(9 - k),
-  // below 2^14 where dt_changed sets norm_top, so |p0| < 2^13 (|p_0| < 2^-11 rad)
-  const int32_t p0 = -((static_cast<int32_t>(k->u[0]) * d.norm_bm) >> 16);
-  // Q24: B = b / 2 (< 2^14); W = 3/8 b^2 = 3/2 B^2 and p_0^2 from B's and p_0's high bytes
-  // (within 0.3 of their Q24 units); Ph = p_0 B 2^-8 (|Ph| < 2^11)
+  // b0 = beta dt u_0 = -p_0, Q24, straight from u_0: bdt = b2 2^16 and norm_bm = b2
+  // 2^(9 - k), below 2^14 where dt_changed sets norm_top, so |b0| < 2^13 (2^-11 rad)
+  const int16_t b0 = static_cast<int16_t>((static_cast<int32_t>(k->u[0]) * d.norm_bm) >> 16);
+  // Q24: B = b / 2 (< 2^14); W = 3/8 b^2 = 3/2 B^2 and p_0^2 from B's and b0's high bytes
+  // (within 0.3 of their Q24 units); Ph = -p_0 B 2^-8 (|Ph| < 2^11)
   const int16_t B = static_cast<int16_t>((static_cast<uint32_t>(h) * d.norm_mb) >> 8);
-  const int16_t bh = static_cast<int16_t>(B >> 8), ph = static_cast<int16_t>(p0 >> 8);
+  const int16_t bh = static_cast<int16_t>(B >> 8), bh0 = static_cast<int16_t>(b0 >> 8);
   const int16_t W = static_cast<int16_t>((3 * bh * bh) >> 9);
-  const int16_t W0 = static_cast<int16_t>((ph * ph) >> 8);
-  const int16_t Ph = static_cast<int16_t>((p0 * B) >> 16);
-  const int16_t g = static_cast<int16_t>(-p0 - B + W + ((3 * Ph) >> 8) + W0);
+  const int16_t W0 = static_cast<int16_t>((bh0 * bh0) >> 8);
+  const int16_t Ph = static_cast<int16_t>((static_cast<int32_t>(b0) * B) >> 16);
+  const int16_t g = static_cast<int16_t>(b0 - B + W + W0 - ((3 * Ph) >> 8));
   for (uint8_t i = 1; i < 4; ++i) {
     const int32_t y = (mul_ss(k->p[i], g) + 128) >> 8;  // p_i g, Q16 units
     const int32_t t = static_cast<int32_t>(s->p_resid_q16_ob[i]) + y;
     s->p_resid_q16_ob[i] = static_cast<uint16_t>(t);
     k->p[i] = sat16(k->p[i] + (t >> 16));
   }
-  const int32_t p0n = -B + W + (Ph >> 7);              // p'_0, Q24, to units (2^-S)
+  const int32_t p0n = -B + W - (Ph >> 7);              // p'_0, Q24, to units (2^-S)
   k->p[0] = static_cast<int16_t>((p0n * d.norm_mk + 128) >> 8);
   return true;
 }

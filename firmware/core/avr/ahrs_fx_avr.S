@@ -1584,7 +1584,24 @@ bias_sub:
 inc_t_sub:
   push  r2
   push  r3
+  push  r10
+  push  r11
+  push  r12
+  push  r13
+  push  r30
+  push  r31
+  movw  r30, r10                ; Z = the dt constants: bdt into r10-r13
+  ldd   r10, Z+D_BDT
+  ldd   r11, Z+D_BDT+1
+  ldd   r12, Z+D_BDT+2
+  ldd   r13, Z+D_BDT+3
   rcall mulhi_round_sub                             ; r22-r25 = u bdt
+  pop   r31
+  pop   r30
+  pop   r13
+  pop   r12
+  pop   r11
+  pop   r10
   pop   r3
   pop   r2
   sub   r2, r22
@@ -1597,7 +1614,8 @@ inc_t_sub:
 .size inc_t_sub, .-inc_t_sub
 
 ; One component of the body increment p (increment, ahrs_fx.cpp). Y = s, Z = k, X = gyro
-; (advanced when GYRO), bdt r10-r13, kdt r8:r9, p_max r6:r7, r14 |= 1 when clamped. The
+; (advanced when GYRO), the dt constants r10:r11 (inc_t_sub reads bdt there), bdt's b2
+; r12 and its form in T, kdt r8:r9, p_max r6:r7, r14 |= 1 when clamped. The
 ; residues are in offset binary (+ 2^15), so t + 2^15 is formed, not t.
 .macro INC_STEP i, gyro
   ldd   r16, Z+K_U+2*\i
@@ -1736,11 +1754,14 @@ pstep_lo:
   std   Z+\off+1, r17
 .endm
 
-; bias_step's every 8th sample (Z = s->bias_sum_q12, Y = s, the dt constants r8:r9): the
-; bias += mulhi_round(sum, zdt), clamped, and the sums zeroed. Clobbers r10-r13, r16-r27.
+; bias_step's every 8th sample (Z = s->bias_sum_q12, Y = s, the dt constants r10:r11,
+; kept): the bias += mulhi_round(sum, zdt), clamped, and the sums zeroed. Clobbers
+; r12, r13, r16-r27.
 .type bias_flush, @function
 bias_flush:
-  movw  r26, r8
+  push  r10
+  push  r11
+  movw  r26, r10
   adiw  r26, D_ZDT
   ld    r10, X+
   ld    r11, X+
@@ -1767,18 +1788,18 @@ bias_flush:
   std   Z+5, ZERO
   pop   r25
   pop   r24
+  pop   r11
+  pop   r10
   ret
 .size bias_flush, .-bias_flush
 
 .type increment_body, @function
 increment_body:
-  push  r16                     ; the dt constants, for ni_body
-  push  r17
   clr   ZERO
   movw  r28, r24                ; Y = s
   movw  r30, r22                ; Z = k
   movw  r6, r20                 ; gyro (X later)
-  movw  r8, r16                 ; the dt constants (until kdt)
+  movw  r10, r16                ; the dt constants
   cpi   r18, FUSE_ZETA | FUSE_ACCEL
   breq  3f                      ; zeta on, and a gradient (bias_step)
   rjmp  1f
@@ -1802,7 +1823,7 @@ increment_body:
   std   Z+6, r16
   movw  r30, r24                ; Z = k
 1:
-  movw  r26, r8
+  movw  r26, r10
   adiw  r26, D_P_MAX
   ld    r16, X+
   ld    r17, X+
@@ -1817,25 +1838,22 @@ increment_body:
   ld    r9, X+
   add   r8, r18
   adc   r9, ZERO
-  ld    r10, X+                 ; bdt (D_BDT = D_KDT + 2)
-  ld    r11, X+
+  ld    r18, X+                 ; bdt (D_BDT = D_KDT + 2): b2 into r12, T when its
+  ld    r19, X+                 ; other bytes are 0 (b2 2^16, for INC_T_B2)
   ld    r12, X+
-  ld    r13, X
+  ld    r20, X
   movw  r26, r6                 ; X = gyro
   movw  r6, r16                 ; p_max
   clr   r14
-  clt                           ; T: bdt = b2 2^16, for INC_T_B2
-  cp    r10, ZERO
-  cpc   r11, ZERO
-  cpc   r13, ZERO
+  clt
+  or    r18, r19
+  or    r18, r20
   brne  4f
   set
 4:
   INC_STEP 1, 1
   INC_STEP 2, 1
   INC_STEP 3, 1
-  pop   r17
-  pop   r16
   rjmp  ni_body                 ; (which makes p_0, or p')
 .size increment_body, .-increment_body
 
@@ -2068,8 +2086,8 @@ direction_regs:
   std   Z+K_P+2*\i+1, r19
 .endm
 
-; ni_body (Y = s, Z = k, the dt constants r16:r17, and from increment_body the clamped
-; flag r14, p_max r6:r7, bdt r10-r13 and its form in T): p made p' (normalised_increment,
+; ni_body (Y = s, Z = k, and from increment_body the dt constants r10:r11, the clamped
+; flag r14, p_max r6:r7, bdt's b2 r12 and its form in T): p made p' (normalised_increment,
 ; ahrs_fx.cpp) with T set, so that integrate_body makes q's Q15 copy without measuring
 ; |q|, else p_0 made (increment_scalar) with T clear; the clamped flag into fx_avr_fuse's
 ; frame (RET_BYTES above its SP: fx_avr_fuse called increment_body), then on into
@@ -2079,7 +2097,7 @@ direction_regs:
 .endif
 .type ni_body, @function
 ni_body:
-  movw  r8, r16                 ; the dt constants, for integrate_body
+  movw  r8, r10                 ; the dt constants, for integrate_body
   movw  r26, r28
   subi  r26, lo8(-(S_NORM_COUNT))
   sbci  r27, hi8(-(S_NORM_COUNT))
@@ -2091,7 +2109,7 @@ ni_body:
   rjmp  ni_measure
 1:
   st    X, r18
-  movw  r26, r16
+  movw  r26, r10
   adiw  r26, D_NORM_TOP
   ld    r18, X                  ; norm_top (0: this dt measures)
   tst   r18
@@ -2115,22 +2133,19 @@ ni_measure:                     ; p_0 (increment_scalar), |q| measured by integr
   rjmp  ni_chain
 3:
   push  r14                     ; (the return value)
-  movw  r26, r16
+  movw  r26, r8
   adiw  r26, D_NORM_MB
   ld    r10, X+                 ; norm_mb
   ld    r11, X+
   ld    r12, X+                 ; norm_bm
   ld    r13, X+
   ld    r14, X                  ; norm_mk
-  ; p0 = -((u_0 norm_bm) >> 16), p_0 in Q24 (below 2^13 where norm_top is set) in r6:r7
+  ; b0 = (u_0 norm_bm) >> 16 = -p_0 in Q24 (below 2^13 where norm_top is set) in r6:r7
   ldd   r16, Z+K_U
   ldd   r17, Z+K_U+1
   movw  r18, r12
   MULSS r24, r25, r26, r27, r16, r17, r18, r19
-  clr   r6
-  clr   r7
-  sub   r6, r26
-  sbc   r7, r27
+  movw  r6, r26
   ; B = (h norm_mb) >> 8 (Q24, < 2^14) in r10:r11
   UMUL  r24, r25, r26, r27, r4, r5, r10, r11
   mov   r10, r25
@@ -2143,15 +2158,15 @@ ni_measure:                     ; p_0 (increment_scalar), |q| measured by integr
   add   r2, r0
   adc   r3, r1
   lsr   r3
-  ; W0 = (ph^2) >> 8 in r12, ph = p0's high byte
+  ; W0 = (bh0^2) >> 8 in r12, bh0 = b0's high byte
   mov   r16, r7
   muls  r16, r16
   mov   r12, r1
-  ; Ph = (p0 B) >> 16 in r26:r27
+  ; Ph = (b0 B) >> 16 in r26:r27
   movw  r16, r6
   movw  r18, r10
   MULSS r24, r25, r26, r27, r16, r17, r18, r19
-  ; g = -p0 - B + W + ((3 Ph) >> 8) + W0 in r20:r21
+  ; g = b0 - B + W + W0 - ((3 Ph) >> 8) in r20:r21
   movw  r24, r26
   lsl   r24
   rol   r25
@@ -2164,13 +2179,13 @@ ni_measure:                     ; p_0 (increment_scalar), |q| measured by integr
   mov   r22, r25
   lsl   r22
   sbc   r22, r22
-  add   r20, r25
-  adc   r21, r22
-  sub   r20, r6
-  sbc   r21, r7
+  sub   r20, r25
+  sbc   r21, r22
+  add   r20, r6
+  adc   r21, r7
   sub   r20, r10
   sbc   r21, r11
-  ; p'_0 = ((-B + W + (Ph >> 7)) norm_mk + 128) >> 8
+  ; p'_0 = ((-B + W - (Ph >> 7)) norm_mk + 128) >> 8
   lsl   r26
   rol   r27                     ; Ph >> 7 in r27
   mov   r16, r3
@@ -2178,8 +2193,8 @@ ni_measure:                     ; p_0 (increment_scalar), |q| measured by integr
   mov   r22, r27
   lsl   r22
   sbc   r22, r22
-  add   r16, r27
-  adc   r17, r22
+  sub   r16, r27
+  sbc   r17, r22
   sub   r16, r10
   sbc   r17, r11
   mov   r22, r14
@@ -2465,10 +2480,10 @@ fx_avr_fuse:
   std   Z+K_U+7, ZERO
   rjmp  1f
 14:
-  ARGW  r24, r25, ARG_RAW
+  movw  r24, r10                ; raw (r10:r11 since the rails)
   adiw  r24, RAW_ACCEL
   ldi   r22, 1
-  ARGWZ r20, r21, ARG_K
+  ARGW  r20, r21, ARG_K
   subi  r20, lo8(-(K_A))
   sbci  r21, hi8(-(K_A))
   set                           ; |f|^2 is still in r2-r5
