@@ -295,6 +295,24 @@ correct_q:
 ; Q15 copy of q alone, else the small-step renormalisation of normalize_q's first pass,
 ; which makes s->q_q15 anew. Returns 1 (without renormalising) when |q|^2 - 1 is too
 ; large for it: the caller then runs normalize_q.
+; the same for the int32 in a0-a3 (a low register quad, a2 even), with r16 = 0x40
+.macro Q15_ST_LO a1, a2, a3, off
+  add   \a1, r16               ; + 0x4000
+  adc   \a2, ZERO
+  adc   \a3, ZERO
+  brvs  78f
+  lsl   \a1
+  rol   \a2
+  rol   \a3
+  brvc  79f
+78:
+  rcall q15_sat
+  movw  \a2, r24
+79:
+  std   Y+S_Q15+\off, \a2
+  std   Y+S_Q15+\off+1, \a3
+.endm
+
 .type integrate_body, @function
 integrate_body:
   movw  r28, r24                ; Y = s
@@ -387,15 +405,10 @@ integrate_body:
   ADD_Q r24, r25, r26, r27, 12
   brtc  renorm_body             ; (T: p was normalised, ni_body: |q| stays 1)
   Q15_ST 6                      ; s->q_q15 from the registers
-  movw  r24, r10
-  movw  r26, r12
-  Q15_ST 4
-  movw  r24, r6
-  movw  r26, r8
-  Q15_ST 2
-  movw  r24, r2
-  movw  r26, r4
-  Q15_ST 0
+  ldi   r16, 0x40
+  Q15_ST_LO r11, r12, r13, 4
+  Q15_ST_LO r7, r8, r9, 2
+  Q15_ST_LO r3, r4, r5, 0
   clr   r24
   ret
   ; (else on into renorm_body, q in the accumulators)
