@@ -439,7 +439,8 @@ bool normalised_increment(AhrsFx* s, Work* k) {
   // 2^(9 - k), below 2^14 where dt_changed sets norm_top, so |b0| < 2^13 (2^-11 rad)
   const int16_t b0 = static_cast<int16_t>((static_cast<int32_t>(k->u[0]) * d.norm_bm) >> 16);
   // Q24: B = b / 2 (< 2^14); W = 3/8 b^2 = 3/2 B^2 and p_0^2 from B's and b0's high bytes
-  // (within 0.3 of their Q24 units); Ph = -p_0 B 2^-8 (|Ph| < 2^11)
+  // (within 0.3 of their Q24 units); Ph = -p_0 B in Q32 (|Ph| < 2^11), so that 3/2 p_0 b
+  // = -(3 Ph) >> 8 and p_0 b = -Ph >> 7 in Q24
   const int16_t B = static_cast<int16_t>((static_cast<uint32_t>(h) * d.norm_mb) >> 8);
   const int16_t bh = static_cast<int16_t>(B >> 8), bh0 = static_cast<int16_t>(b0 >> 8);
   const int16_t W = static_cast<int16_t>((3 * bh * bh) >> 9);
