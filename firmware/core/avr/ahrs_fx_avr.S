@@ -2128,15 +2128,7 @@ ni_body:
   tst   r18
   breq  ni_measure
   ; b = |p_v|^2 (units^2) in r2-r5; h = r4:r5, its high byte below norm_top, else measure
-  ldd   r20, Z+K_P+2
-  ldd   r21, Z+K_P+3
-  SQSS  r2, r3, r4, r5, r20, r21
-  ldd   r20, Z+K_P+4
-  ldd   r21, Z+K_P+5
-  SQACC r2, r3, r4, r5, r20, r21
-  ldd   r20, Z+K_P+6
-  ldd   r21, Z+K_P+7
-  SQACC r2, r3, r4, r5, r20, r21
+  SUMSQ3_AT K_P+2, r20, r21
   cp    r5, r18
   brlo  3f
 ni_measure:                     ; p_0 (increment_scalar), |q| measured by integrate_body
@@ -2418,15 +2410,7 @@ fx_avr_fuse:
 2:
   ; |f|^2 in [accel_lo, accel_hi]
   movw  r30, r10                ; Z = raw
-  ldd   r16, Z+RAW_ACCEL
-  ldd   r17, Z+RAW_ACCEL+1
-  SQSS  r2, r3, r4, r5, r16, r17
-  ldd   r16, Z+RAW_ACCEL+2
-  ldd   r17, Z+RAW_ACCEL+3
-  SQACC r2, r3, r4, r5, r16, r17
-  ldd   r16, Z+RAW_ACCEL+4
-  ldd   r17, Z+RAW_ACCEL+5
-  SQACC r2, r3, r4, r5, r16, r17
+  SUMSQ3_AT RAW_ACCEL, r16, r17
   CP_F2 S_ACCEL_LO
   brlo  3f                      ; f2 < lo
   CP_F2 S_ACCEL_HI

@@ -99,6 +99,20 @@
   CROSS_ADD \a1, \a2, \a3, \xl, \xh, \yl, \yh
 .endm
 
+; r2-r5 = the sum of the squares of the three int16 at Z+off (xl:xh, in r16-r23, the
+; scratch)
+.macro SUMSQ3_AT off, xl, xh
+  ldd   \xl, Z+\off
+  ldd   \xh, Z+\off+1
+  SQSS  r2, r3, r4, r5, \xl, \xh
+  ldd   \xl, Z+\off+2
+  ldd   \xh, Z+\off+3
+  SQACC r2, r3, r4, r5, \xl, \xh
+  ldd   \xl, Z+\off+4
+  ldd   \xh, Z+\off+5
+  SQACC r2, r3, r4, r5, \xl, \xh
+.endm
+
 ; acc = the three int16 at ptr (X or Z, advanced by 6) . (r16:r17, r18:r19, r20:r21);
 ; a0 even; clobbers r22, r23
 .macro DOT3_AT ptr, a0, a1, a2, a3
