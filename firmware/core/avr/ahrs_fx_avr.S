@@ -985,9 +985,9 @@ fx_avr_unit3:
   rjmp  fx_restore_all
 .size fx_avr_unit3, .-fx_avr_unit3
 
-; dst = the next int16 at Z (advanced), -32768 read as -32767, negated when r22 != 0;
-; its magnitude ORed into r24:r25. Clobbers r16-r18.
-.macro LOAD_C dl
+; dst = the next int16 at Z (advanced), -32768 read as -32767, negated with NEG; its
+; magnitude ORed into r24:r25. Clobbers r16-r18.
+.macro LOAD_C dl, neg
   ld    r16, Z+
   ld    r17, Z+
   cpi   r17, 0x80
@@ -995,12 +995,11 @@ fx_avr_unit3:
   brne  1f
   ldi   r16, 0x01               ; -32768 -> -32767
 1:
-  tst   r22
-  breq  2f
+.if \neg
   com   r17                     ; negate
   neg   r16
   sbci  r17, 0xFF
-2:
+.endif
   movw  \dl, r16
   sbrs  r17, 7
   rjmp  3f
@@ -1023,9 +1022,17 @@ unit3_body:
   clr   r20                     ; the shift
   clr   r24                     ; mx
   clr   r25
-  LOAD_C r6
-  LOAD_C r8
-  LOAD_C r10
+  tst   r22
+  breq  65f
+  LOAD_C r6, 1
+  LOAD_C r8, 1
+  LOAD_C r10, 1
+  rjmp  66f
+65:
+  LOAD_C r6, 0
+  LOAD_C r8, 0
+  LOAD_C r10, 0
+66:
   sbiw  r24, 0
   brne  5f
   st    Y+, ZERO                ; zero vector
