@@ -66,9 +66,11 @@ class Telemetry {
   void line(class Text& t);
 
   FrameBuilder fb_;
-  uint16_t seq_ = 0;
-  uint16_t tx_dropped_ = 0;
-  bool text_mode_ = false;
+  // The firmware's one Telemetry is in static storage (app.h): these start at zero, which
+  // initializers would only write again at start-up.
+  uint16_t seq_;
+  uint16_t tx_dropped_;
+  bool text_mode_;
 };
 
 }  // namespace fx

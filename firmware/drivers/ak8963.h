@@ -34,7 +34,7 @@ class Ak8963 {
 
   Bus& bus_;
   uint8_t asa_[3] = {128, 128, 128};  // 128 = no adjustment
-  uint8_t cntl1_ = 0;
+  uint8_t cntl1_;  // (in static storage, app/app.h: zero at start)
 };
 
 }  // namespace fx

@@ -71,11 +71,13 @@ class Mpu9250 {
 
   Bus& bus_;
   uint8_t addr_;
-  ImuKind kind_ = ImuKind::kUnknown;
-  uint8_t who_am_i_ = 0;
-  Checked checked_[kChecked] = {};
-  uint8_t n_checked_ = 0;
-  uint8_t check_index_ = 0;
+  // The firmware's one Mpu9250 is in static storage (app/app.h): these start at zero
+  // (kUnknown, none checked), which initializers would only write again at start-up.
+  ImuKind kind_;
+  uint8_t who_am_i_;
+  Checked checked_[kChecked];
+  uint8_t n_checked_;
+  uint8_t check_index_;
 };
 
 }  // namespace fx

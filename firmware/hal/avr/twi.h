@@ -73,8 +73,8 @@ class Twi final : public Bus {
 
   uint32_t scl_hz_ = 400000;
   uint16_t byte_ticks_x2_ = 90;  // two 9-bit byte times in Timer1 ticks (init)
-  uint16_t errors_ = 0;
-  uint16_t recoveries_ = 0;
+  uint16_t errors_;  // (the board's one Twi is in static storage: zero at start)
+  uint16_t recoveries_;
 };
 
 // From the data-ready ISR (interrupts off): starts the armed prefetch, stamped with that
