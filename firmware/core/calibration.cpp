@@ -23,9 +23,10 @@ __attribute__((noinline)) int16_t scale16(int32_t a, int32_t b, int32_t d) {
   return sat16(scale_round(a, b, d));
 }
 
-// Counts per unit, times ten to keep 32.8 and 65.5 exact (MPU-9250 PS 3.1, 3.2).
-const int32_t kGyroLsbPerDpsX10[4] = {1310, 655, 328, 164};
-const int32_t kAccelLsbPerG[4] = {16384, 8192, 4096, 2048};
+// Counts per unit, times ten to keep 32.8 and 65.5 exact (MPU-9250 PS 3.1, 3.2). 16-bit:
+// 16 B of RAM and flash less than int32 tables.
+const uint16_t kGyroLsbPerDpsX10[4] = {1310, 655, 328, 164};
+const uint16_t kAccelLsbPerG[4] = {16384, 8192, 4096, 2048};
 
 // out = M v, Q1.14 matrix times counts, rounded and saturated. v is within int16 and each
 // row of M has sum |m| < 4.0 (calibration_valid), so the int32 sum cannot overflow.
@@ -40,6 +41,12 @@ void mul_q14(const Matrix3Q14& a, const int16_t v[3], int16_t out[3]) {
 #endif
 
 }  // namespace
+
+Calibration::Calibration() {
+  int16_t* const v = gyro_bias_mdps;  // the 36 int16 in their order (settings.cpp)
+  for (uint8_t i = 0; i < 36; ++i) v[i] = 0;
+  for (uint8_t i = 0; i < 9; i += 4) accel.m[i] = mag.m[i] = kQ14One;
+}
 
 bool matrix_valid(const Matrix3Q14& a) {
   for (uint8_t r = 0; r < 3; ++r) {

@@ -20,13 +20,17 @@ struct Matrix3Q14 {
 constexpr int16_t kQ14One = 16384;
 constexpr int16_t kMaxGsensMdpsG = 1000;
 
+// The default is no correction: every offset and g-sensitivity 0, both matrices identity.
 struct Calibration {
-  int16_t gyro_bias_mdps[3] = {0, 0, 0};     // 0.001 deg/s, +-32.8 deg/s
-  int16_t gyro_gsens_mdps_g[9] = {0};        // 0.001 (deg/s)/g, row-major, +-1.000
-  int16_t accel_offset_e4g[3] = {0, 0, 0};   // 0.1 mg, +-3.28 g
-  Matrix3Q14 accel = {{kQ14One, 0, 0, 0, kQ14One, 0, 0, 0, kQ14One}};
-  int16_t mag_offset_cut[3] = {0, 0, 0};     // 0.01 uT, +-328 uT (hard iron)
-  Matrix3Q14 mag = {{kQ14One, 0, 0, 0, kQ14One, 0, 0, 0, kQ14One}};  // soft iron
+  // Out of line, a loop: member initializers made the Uno write each field and copy the
+  // identity twice from RAM (98 B of code and 18 of .data).
+  __attribute__((noinline)) Calibration();
+  int16_t gyro_bias_mdps[3];     // 0.001 deg/s, +-32.8 deg/s
+  int16_t gyro_gsens_mdps_g[9];  // 0.001 (deg/s)/g, row-major, +-1.000
+  int16_t accel_offset_e4g[3];   // 0.1 mg, +-3.28 g
+  Matrix3Q14 accel;
+  int16_t mag_offset_cut[3];     // 0.01 uT, +-328 uT (hard iron)
+  Matrix3Q14 mag;                // soft iron
 };
 
 // Per-range constants: offsets in counts and g-sensitivity in counts per count.
