@@ -54,9 +54,9 @@ class App {
   bool mag_ok_;
   Fault fault_;  // kNone
   uint8_t mag_flags_ = kMagAbsent;
-  uint8_t mag_every_ = 1;
+  uint8_t mag_every_;  // (set, as drdy_timeout_us_, by start_sensors() before kRunning)
   uint8_t mag_count_;
-  uint8_t check_every_ = 10;
+  uint8_t check_every_;
   uint8_t check_count_;
   uint8_t raw_count_;
   uint8_t att_count_;
@@ -80,7 +80,7 @@ class App {
   uint32_t last_retry_us_;
   uint32_t last_mag_retry_us_;
   uint32_t busy_us_;
-  uint32_t drdy_timeout_us_ = 100000;
+  uint32_t drdy_timeout_us_;
   uint32_t last_fused_us_;
   uint32_t dropped_;
   uint32_t dropped_at_status_;  // sticky since the previous STATUS

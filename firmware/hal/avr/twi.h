@@ -71,8 +71,8 @@ class Twi final : public Bus {
   // in NXP UM10204 3.1.16).
   void recover();
 
-  uint32_t scl_hz_ = 400000;
-  uint16_t byte_ticks_x2_ = 90;  // two 9-bit byte times in Timer1 ticks (init)
+  uint32_t scl_hz_;          // both set by init(), before any transfer
+  uint16_t byte_ticks_x2_;   // two 9-bit byte times in Timer1 ticks
   uint16_t errors_;  // (the board's one Twi is in static storage: zero at start)
   uint16_t recoveries_;
 };
