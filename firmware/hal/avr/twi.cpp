@@ -10,13 +10,14 @@
 #include "twi_isr.h"
 
 // The transfer the ISR is working on. `done` is set by the ISR when it ends. (twi_isr.S
-// works on it too, hence C linkage.)
+// works on it too, hence C linkage.) Where the next received byte goes is in GPIOR1 (low
+// byte) and GPIOR2 (high), which the ISR reads and moves on with in/out (twi_isr.h).
 struct Transfer {
   uint8_t sla;  // 7-bit address << 1
   const uint8_t* tx;
   uint8_t ntx;
-  uint8_t* rx;    // where the next received byte goes (moved on by each)
-  uint8_t nrx;    // the bytes still to receive
+  uint8_t last;   // the low byte of the last received byte's address
+  uint8_t nrx;    // the bytes to receive
   uint8_t index;  // the register bytes sent
   volatile bool done;
   volatile fx::BusResult result;
@@ -29,7 +30,7 @@ void fx_twi_event() __attribute__((used));
 static_assert(__builtin_offsetof(Transfer, sla) == TWI_X_SLA &&
                   __builtin_offsetof(Transfer, tx) == TWI_X_TX &&
                   __builtin_offsetof(Transfer, ntx) == TWI_X_NTX &&
-                  __builtin_offsetof(Transfer, rx) == TWI_X_RX &&
+                  __builtin_offsetof(Transfer, last) == TWI_X_LAST &&
                   __builtin_offsetof(Transfer, nrx) == TWI_X_NRX &&
                   __builtin_offsetof(Transfer, index) == TWI_X_INDEX,
               "the offsets of hal/avr/twi_isr.h");
@@ -93,7 +94,10 @@ void start(uint8_t addr7, const uint8_t* tx, uint8_t ntx, uint8_t* rx, uint8_t n
   g_xfer.sla = static_cast<uint8_t>((addr7 << 1) | (ntx == 0 ? TW_READ : TW_WRITE));
   g_xfer.tx = tx;
   g_xfer.ntx = ntx;
-  g_xfer.rx = rx;
+  const uint16_t at = reinterpret_cast<uint16_t>(rx);
+  GPIOR1 = static_cast<uint8_t>(at);
+  GPIOR2 = static_cast<uint8_t>(at >> 8);
+  g_xfer.last = static_cast<uint8_t>(at + nrx - 1);
   g_xfer.nrx = nrx;
   g_xfer.index = 0;
   g_xfer.result = fx::BusResult::kError;
@@ -188,7 +192,7 @@ void fx_twi_event() {
       finish(fx::BusResult::kNackData, true);
       break;
     case TW_MR_DATA_NACK:  // the last byte, not acknowledged, so the slave lets go of SDA
-      *g_xfer.rx = TWDR;
+      *reinterpret_cast<uint8_t*>(GPIOR1 | (GPIOR2 << 8)) = TWDR;
       finish(fx::BusResult::kOk, true);
       break;
     case TW_MT_ARB_LOST:  // == TW_MR_ARB_LOST
@@ -207,7 +211,7 @@ void Twi::init(uint32_t scl_hz) {
   // Internal pull-ups as a fallback; modules carry their own 4.7k-10k to 3.3 V.
   FX_TWI_DDR &= ~(_BV(FX_SDA_BIT) | _BV(FX_SCL_BIT));
   FX_TWI_PORT |= _BV(FX_SDA_BIT) | _BV(FX_SCL_BIT);
-  TWSR = 0;  // prescaler 1
+  TWSR = 0;  // prescaler 1 (TWPS 0: TWI_vect reads TWSR as the status, unmasked)
   // SCL = F_CPU / (16 + 2 TWBR 4^TWPS) (ATmega328P 22.5.2): 400 kHz -> TWBR = 12.
   TWBR = static_cast<uint8_t>((F_CPU / scl_hz - 16) / 2);
   TWCR = _BV(TWEN);

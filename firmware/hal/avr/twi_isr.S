@@ -1,12 +1,18 @@
 ; The TWI interrupt (ATmega328P datasheet 22.6-22.7, status codes Tables 22-3 and 22-4; the
 ; same on the ATmega2560, chapter 24). The states of a transfer that only move it on are
-; handled here with at most five registers saved: START and repeated START (send SLA+R/W),
-; SLA+W or a data byte acknowledged (send the next register byte, or turn to reading with a
-; repeated START), SLA+R acknowledged (ACK all but the last byte), a data byte received
-; and acknowledged (store it). Every other status (the last byte, NACKs, errors, the end
-; of a write) goes to fx_twi_event (twi.cpp), the C state machine that ends a transfer,
-; called with the registers a C function may clobber saved. So a 14-byte burst
-; read costs one C interrupt instead of nineteen (~45-60 cycles each here, ~130 in C).
+; handled here: START and repeated START (send SLA+R/W), SLA+W or a data byte acknowledged
+; (send the next register byte, or turn to reading with a repeated START), SLA+R
+; acknowledged (ACK all but the last byte), a data byte received and acknowledged (store
+; it). Every other status (the last byte, NACKs, errors, the end of a write) goes to
+; fx_twi_event (twi.cpp), the C state machine that ends a transfer, called with the
+; registers a C function may clobber saved. So a 14-byte burst read costs one C interrupt
+; instead of nineteen.
+;
+; A received byte, ~13 of the 18 interrupts of a sample's read, comes first and changes no
+; flag: TWSR compared by cpse (TWPS is 0, twi.cpp, so TWSR is the status), the pointer in
+; GPIOR1/GPIOR2 (twi_isr.h), the last byte found by cpse against its address's low byte.
+; So SREG is not saved, three registers are, and the byte costs 36 cycles from the vector
+; (was 51). The other states save SREG and compare as usual.
 
 #include <avr/io.h>
 #include "hal/avr/twi_isr.h"
@@ -18,12 +24,32 @@
 .type TWI_vect, @function
 TWI_vect:
   push  r24
-  in    r24, _SFR_IO_ADDR(SREG)
-  push  r24
+  push  r30
   lds   r24, _SFR_MEM_ADDR(TWSR)
-  andi  r24, 0xF8
-  cpi   r24, 0x50               ; TW_MR_DATA_ACK
-  breq  .Ldata
+  ldi   r30, 0x50               ; TW_MR_DATA_ACK
+  cpse  r24, r30
+  rjmp  .Lother
+                                ; *p++ = TWDR; NACK the next byte if it is the last
+  push  r31
+  in    r30, _SFR_IO_ADDR(GPIOR1)
+  in    r31, _SFR_IO_ADDR(GPIOR2)
+  lds   r24, _SFR_MEM_ADDR(TWDR)
+  st    Z+, r24
+  out   _SFR_IO_ADDR(GPIOR1), r30
+  out   _SFR_IO_ADDR(GPIOR2), r31
+  lds   r31, X + TWI_X_LAST
+  ldi   r24, RUN
+  cpse  r30, r31                ; (a read is at most 255 bytes: the low byte tells)
+  ldi   r24, RUN | _BV(TWEA)
+  sts   _SFR_MEM_ADDR(TWCR), r24
+  pop   r31
+  pop   r30
+  pop   r24
+  reti
+
+.Lother:                        ; the rarer states: SREG saved (through r30)
+  in    r30, _SFR_IO_ADDR(SREG)
+  push  r30
   cpi   r24, 0x08               ; TW_START
   breq  .Lsla
   cpi   r24, 0x10               ; TW_REP_START
@@ -36,30 +62,6 @@ TWI_vect:
   breq  .Lmr_sla
   rjmp  .Lslow
 
-.Ldata:                         ; *rx++ = TWDR, --nrx; NACK the next byte if it is the last
-  push  r30
-  push  r31
-  lds   r30, X + TWI_X_RX
-  lds   r31, X + TWI_X_RX + 1
-  lds   r24, _SFR_MEM_ADDR(TWDR)
-  st    Z+, r24
-  sts   X + TWI_X_RX, r30
-  sts   X + TWI_X_RX + 1, r31
-  lds   r24, X + TWI_X_NRX
-  dec   r24
-  sts   X + TWI_X_NRX, r24
-  cpi   r24, 2                  ; two or more still to come: ACK the next
-  ldi   r24, RUN | _BV(TWEA)    ; (ldi leaves the flags alone)
-  brsh  .Lset2
-  ldi   r24, RUN
-.Lset2:
-  sts   _SFR_MEM_ADDR(TWCR), r24
-  pop   r31
-  pop   r30
-  pop   r24
-  out   _SFR_IO_ADDR(SREG), r24
-  pop   r24
-  reti
 .Lsla:                          ; SLA+W first; after the register byte(s) SLA+R
   lds   r24, X + TWI_X_SLA
   sts   _SFR_MEM_ADDR(TWDR), r24
@@ -67,21 +69,23 @@ TWI_vect:
   rjmp  .Lset
 
 .Lmr_sla:                       ; ACK every byte but the last, so the slave lets go of SDA
-  lds   r24, X + TWI_X_NRX
-  cpi   r24, 2
+  in    r30, _SFR_IO_ADDR(GPIOR1)
+  lds   r24, X + TWI_X_LAST
+  cp    r30, r24
   ldi   r24, RUN | _BV(TWEA)    ; (ldi leaves the flags alone)
-  brsh  .Lset
+  brne  .Lset
   ldi   r24, RUN
 .Lset:
   sts   _SFR_MEM_ADDR(TWCR), r24
-  pop   r24
-  out   _SFR_IO_ADDR(SREG), r24
+.Lout:
+  pop   r30
+  out   _SFR_IO_ADDR(SREG), r30
+  pop   r30
   pop   r24
   reti
 
 .Ltx:                           ; the next register byte, or the turn to reading
   push  r25
-  push  r30
   push  r31
   lds   r24, X + TWI_X_INDEX
   lds   r25, X + TWI_X_NTX
@@ -106,28 +110,19 @@ TWI_vect:
   lds   r24, X + TWI_X_SLA
   ori   r24, 1                  ; TW_READ
   sts   X + TWI_X_SLA, r24
-  ldi   r24, 0
-  sts   X + TWI_X_INDEX, r24
   ldi   r24, RUN | _BV(TWSTA)   ; repeated START
-  rjmp  .Lset3
-3:
-  pop   r31
-  pop   r30
-  pop   r25
-  rjmp  .Lslow
-.Lset3:                         ; (.Ltx's end: r25, r30, r31 saved)
+.Lset3:                         ; (r25, r31 saved)
   sts   _SFR_MEM_ADDR(TWCR), r24
   pop   r31
-  pop   r30
   pop   r25
-  pop   r24
-  out   _SFR_IO_ADDR(SREG), r24
-  pop   r24
-  reti
+  rjmp  .Lout
+3:
+  pop   r31
+  pop   r25
 
 .Lslow:                         ; fx_twi_event(), an ordinary C function: the registers
-  push  r0                      ; it may clobber are saved around the call
-  push  r1
+  push  r0                      ; it may clobber are saved around the call (r24 and r30
+  push  r1                      ; already are)
   push  r18
   push  r19
   push  r20
@@ -137,12 +132,10 @@ TWI_vect:
   push  r25
   push  r26
   push  r27
-  push  r30
   push  r31
   clr   r1
   call  fx_twi_event
   pop   r31
-  pop   r30
   pop   r27
   pop   r26
   pop   r25
@@ -154,9 +147,6 @@ TWI_vect:
   pop   r18
   pop   r1
   pop   r0
-  pop   r24
-  out   _SFR_IO_ADDR(SREG), r24
-  pop   r24
-  reti
+  rjmp  .Lout
 
 .size TWI_vect, .-TWI_vect
