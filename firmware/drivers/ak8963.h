@@ -16,7 +16,10 @@ struct Ak8963Sample {
 
 class Ak8963 {
  public:
-  explicit Ak8963(Bus& bus) : bus_(bus) {}
+  // (asa_ by a loop: an initializer list made the Uno copy it from RAM, which cost more)
+  explicit Ak8963(Bus& bus) : bus_(bus) {
+    for (uint8_t i = 0; i < 3; ++i) asa_[i] = 128;
+  }
 
   // Checks WIA, reads the fuse-ROM sensitivity adjustment (ASA) and starts 16-bit
   // continuous measurement mode 2 (100 Hz). The CNTL1 write is read back.
@@ -33,7 +36,7 @@ class Ak8963 {
   SensorError set_mode(uint8_t cntl1);
 
   Bus& bus_;
-  uint8_t asa_[3] = {128, 128, 128};  // 128 = no adjustment
+  uint8_t asa_[3];  // 128 = no adjustment
   uint8_t cntl1_;  // (in static storage, app/app.h: zero at start)
 };
 

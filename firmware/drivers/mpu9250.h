@@ -24,14 +24,17 @@ inline SensorError from_bus(BusResult r) {
   return SensorError::kBus;
 }
 
-// The configuration, as register codes. Defaults: 100 Hz output, DLPF 41 Hz (gyro) and
-// 44.8 Hz (accel) for that rate's 50 Hz Nyquist band, +-500 dps, +-4 g.
+// The configuration, as register codes. No defaults here: the app derives every field from
+// its settings before the first configure() (app.cpp, apply_sensor_settings), whose
+// defaults give 100 Hz output, DLPF 41 Hz (gyro) and 44.8 Hz (accel) for that rate's 50 Hz
+// Nyquist band, +-500 dps, +-4 g: the codes in the comments. (Initializers made the Uno
+// write them at start-up, only to be overwritten.)
 struct Mpu9250Config {
-  uint8_t smplrt_div = 9;   // 1 kHz / (1 + 9) = 100 Hz
-  uint8_t dlpf_cfg = 3;     // CONFIG DLPF_CFG: 41 Hz gyro bandwidth, 1 kHz internal rate
-  uint8_t accel_dlpf = 3;   // ACCEL_CONFIG2 A_DLPFCFG: 44.8 Hz
-  uint8_t gyro_fs = 1;      // 0..3 = 250, 500, 1000, 2000 dps
-  uint8_t accel_fs = 1;     // 0..3 = 2, 4, 8, 16 g
+  uint8_t smplrt_div;  // 9: 1 kHz / (1 + 9) = 100 Hz
+  uint8_t dlpf_cfg;    // CONFIG DLPF_CFG, 3: 41 Hz gyro bandwidth, 1 kHz internal rate
+  uint8_t accel_dlpf;  // ACCEL_CONFIG2 A_DLPFCFG, 3: 44.8 Hz
+  uint8_t gyro_fs;     // 0..3 = 250, 500, 1000, 2000 dps (1)
+  uint8_t accel_fs;    // 0..3 = 2, 4, 8, 16 g (1)
 };
 
 struct Mpu9250Sample {
