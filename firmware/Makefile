@@ -21,7 +21,8 @@ OBJCOPY := avr-objcopy
 SRCS := $(wildcard core/*.cpp) $(wildcard drivers/*.cpp) $(wildcard hal/avr/*.cpp) \
         $(wildcard app/*.cpp)
 # The AVR assembly of the filter's per-sample kernels (core/avr/ahrs_fx_avr.S), of the
-# TWI interrupt's fast path (hal/avr/twi_isr.S) and of the UART's transmit interrupt
+# TWI interrupt's fast path (hal/avr/twi_isr.S), of the data-ready interrupt and the start
+# of a sample's read (hal/avr/drdy_isr.S) and of the UART's transmit interrupt
 # (hal/avr/uart_isr.S).
 ASM_SRCS := $(wildcard core/avr/*.S) $(wildcard hal/avr/*.S)
 OBJS := $(SRCS:%.cpp=$(BUILD)/obj/%.o) $(ASM_SRCS:%.S=$(BUILD)/obj/%.o)

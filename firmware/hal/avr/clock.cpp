@@ -2,9 +2,12 @@
 
 #include <avr/interrupt.h>
 
-namespace {
-volatile uint32_t g_overflows = 0;  // Timer1 overflows: one per 32.768 ms
+// Timer1 overflows: one per 32.768 ms (C linkage: the data-ready ISR, drdy_isr.S, reads the
+// time too)
+extern "C" {
+volatile uint32_t fx_timer1_ovf = 0;
 }
+#define g_overflows fx_timer1_ovf
 
 ISR(TIMER1_OVF_vect) {
   g_overflows = g_overflows + 1;

@@ -16,7 +16,7 @@ uint32_t micros();
 // timeouts). The loop sleeps while it is clear and clears it when it wakes; the other
 // interrupts (a sample's bus bytes, the UART sending) leave it alone, so after them the
 // loop's check is one load.
-extern volatile uint8_t g_wake;
+extern volatile uint8_t g_wake __asm__("fx_wake");  // (the name drdy_isr.S uses)
 inline void wake_main() { g_wake = 1; }
 
 // Least free RAM since boot: bytes between the end of .bss and the stack that the stack has

@@ -3,17 +3,11 @@
 #include <avr/interrupt.h>
 
 #include "board.h"
-#include "clock.h"
-#include "twi.h"
 
-namespace {
-volatile uint32_t g_count = 0;
-}  // namespace
-
-ISR(FX_DRDY_VECT) {
-  const uint32_t n = g_count + 1;
-  g_count = n;
-  fx::hal::twi_prefetch_kick(n, fx::hal::micros());  // the sample's read, when armed (twi.h)
+// FX_DRDY_VECT is hal/avr/drdy_isr.S: it counts, stamps the time and starts the sample's
+// read when the prefetch is armed (twi.h).
+extern "C" {
+volatile uint32_t fx_drdy_n = 0;  // data-ready interrupts since boot
 }
 
 namespace fx {
@@ -24,7 +18,7 @@ void drdy_init() { FX_DRDY_SETUP(); }
 uint32_t drdy_count() {
   const uint8_t sreg = SREG;
   cli();
-  const uint32_t n = g_count;
+  const uint32_t n = fx_drdy_n;
   SREG = sreg;
   return n;
 }

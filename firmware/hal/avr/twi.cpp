@@ -36,13 +36,12 @@ static_assert(__builtin_offsetof(Transfer, sla) == TWI_X_SLA &&
               "the offsets of hal/avr/twi_isr.h");
 #define g_xfer fx_twi_xfer
 
-namespace {
-
 // The prefetch (twi.h): its configuration, and two slots so that one sample can be read
 // while the previous one waits to be collected. Slots are used in turn, so they are
 // collected in the order they were read. A slot is kFree (armed, waiting for a data-ready),
 // kPending (kicked while a blocking transfer held the bus), kRunning (on the wire) or
-// kEnded (waiting for collect()).
+// kEnded (waiting for collect()). The data-ready ISR (drdy_isr.S) kicks it, hence C linkage
+// and the offsets asserted below.
 enum SlotState : uint8_t { kFree = 0, kPending, kRunning, kEnded };
 struct Slot {
   volatile uint8_t state;
@@ -70,9 +69,41 @@ struct Prefetcher {
   uint8_t take;               // the slot collect() looks at
   Slot slot[2];
 };
+extern "C" {
+Prefetcher fx_twi_pf;
+volatile bool fx_twi_blocking = false;  // a blocking transfer owns the bus
+}
+#define g_pf fx_twi_pf
+#define g_blocking fx_twi_blocking
+static_assert(__builtin_offsetof(Prefetcher, armed) == PF_ARMED &&
+                  __builtin_offsetof(Prefetcher, sla7) == PF_SLA7 &&
+                  __builtin_offsetof(Prefetcher, reg) == PF_REG &&
+                  __builtin_offsetof(Prefetcher, n) == PF_N &&
+                  __builtin_offsetof(Prefetcher, chain) == PF_CHAIN &&
+                  __builtin_offsetof(Prefetcher, budget_1) == PF_BUDGET_1 &&
+                  __builtin_offsetof(Prefetcher, budget_2) == PF_BUDGET_2 &&
+                  __builtin_offsetof(Prefetcher, run) == PF_RUN &&
+                  __builtin_offsetof(Prefetcher, in_second) == PF_IN_SECOND &&
+                  __builtin_offsetof(Prefetcher, t0) == PF_T0 &&
+                  __builtin_offsetof(Prefetcher, budget) == PF_BUDGET &&
+                  __builtin_offsetof(Prefetcher, kick) == PF_KICK &&
+                  __builtin_offsetof(Prefetcher, slot) == PF_SLOT &&
+                  sizeof(Slot) == PF_SLOT_SIZE &&
+                  __builtin_offsetof(Slot, state) == S_STATE &&
+                  __builtin_offsetof(Slot, result_2) == S_RESULT_2 &&
+                  __builtin_offsetof(Slot, second) == S_SECOND &&
+                  __builtin_offsetof(Slot, drdy_count) == S_DRDY_COUNT &&
+                  __builtin_offsetof(Slot, drdy_t_us) == S_DRDY_T &&
+                  __builtin_offsetof(Slot, bytes) == S_BYTES &&
+                  __builtin_offsetof(Transfer, done) == TWI_X_DONE &&
+                  __builtin_offsetof(Transfer, result) == TWI_X_RESULT &&
+                  kPending == S_PENDING && kRunning == S_RUNNING &&
+                  static_cast<uint8_t>(fx::BusResult::kError) == BUS_ERROR,
+              "the offsets of hal/avr/twi_isr.h");
+
+namespace {
+
 constexpr uint8_t kNone = 0xFF;
-Prefetcher g_pf;
-volatile bool g_blocking = false;  // a blocking transfer owns the bus
 // The main loop has something to collect or start: wake it (clock.h)
 inline void main_due() { fx::hal::wake_main(); }
 
@@ -137,21 +168,10 @@ inline void finish(fx::BusResult r, bool stop) {
 }
 
 // The pending slot `i` onto the wire (interrupts off). False, leaving it pending, while
-// the previous transfer's STOP is still being sent.
-bool start_slot(uint8_t i) {
-  if (TWCR & _BV(TWSTO)) return false;
-  Slot& s = g_pf.slot[i];
-  s.second = g_pf.chain;
-  g_pf.chain = false;
-  s.result_2 = fx::BusResult::kError;
-  s.state = kRunning;
-  g_pf.in_second = false;
-  g_pf.budget = s.second ? g_pf.budget_2 : g_pf.budget_1;
-  g_pf.run = i;
-  g_pf.t0 = ticks();
-  start(g_pf.sla7, &g_pf.reg, 1, s.bytes, g_pf.n);
-  return true;
-}
+// the previous transfer's STOP is still being sent. In drdy_isr.S, whose data-ready ISR
+// starts a slot with the same steps.
+extern "C" bool fx_twi_start_slot(uint8_t i);
+#define start_slot fx_twi_start_slot
 
 // Waits up to 200 us for the previous transfer's STOP to leave the wire; false when it is
 // stuck.
@@ -354,26 +374,6 @@ void Twi::release() {
     if (g_pf.slot[g_pf.take].state == kEnded) main_due();  // the next waits too
   }
   sei();
-}
-
-void twi_prefetch_kick(uint32_t drdy_count, uint32_t drdy_t_us) {
-  if (!g_pf.armed) return;
-  Slot& s = g_pf.slot[g_pf.kick];
-  // Both slots wait to be collected, or the bus is late: this sample is lost, and the main
-  // loop counts it from the gap in the data-ready counts. A read still on the wire a whole
-  // period later may be stuck: the main loop looks at its budget now.
-  if (s.state != kFree || g_pf.run != kNone || pending_slot() != kNone) {
-    if (g_pf.run != kNone) main_due();
-    return;
-  }
-  s.drdy_count = drdy_count;
-  s.drdy_t_us = drdy_t_us;
-  s.state = kPending;
-  const uint8_t i = g_pf.kick;
-  g_pf.kick ^= 1;
-  // else the blocking transfer starts it when it ends; a STOP still on the wire leaves it
-  // to the main loop
-  if (!g_blocking && !start_slot(i)) main_due();
 }
 
 void Twi::recover() {

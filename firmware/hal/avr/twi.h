@@ -4,7 +4,7 @@
 // bus) is aborted and the bus recovered, so no sensor fault can hang the firmware.
 //
 // Besides those blocking transfers, one burst read can be armed as the *prefetch*: the
-// data-ready ISR starts it (twi_prefetch_kick), the TWI ISR carries it to the end, and the
+// data-ready ISR starts it (hal/avr/drdy_isr.S), the TWI ISR carries it to the end, and the
 // main loop collects the bytes while the next sample's read may already be on the wire.
 // So the bus time (a 14-byte burst is ~380 us at 400 kHz) costs the CPU only its
 // interrupts, and a sample's processing can overlap the next sample's read. Two buffers:
@@ -76,10 +76,6 @@ class Twi final : public Bus {
   uint16_t errors_;  // (the board's one Twi is in static storage: zero at start)
   uint16_t recoveries_;
 };
-
-// From the data-ready ISR (interrupts off): starts the armed prefetch, stamped with that
-// data-ready's count and time.
-void twi_prefetch_kick(uint32_t drdy_count, uint32_t drdy_t_us);
 
 }  // namespace hal
 }  // namespace fx

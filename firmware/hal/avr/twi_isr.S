@@ -11,8 +11,8 @@
 ; A received byte, ~13 of the 18 interrupts of a sample's read, comes first and changes no
 ; flag: TWSR compared by cpse (TWPS is 0, twi.cpp, so TWSR is the status), the pointer in
 ; GPIOR1/GPIOR2 (twi_isr.h), the last byte found by cpse against its address's low byte.
-; So SREG is not saved, three registers are, and the byte costs 36 cycles from the vector
-; (was 51). The other states save SREG and compare as usual.
+; So SREG is not saved, three registers are, and the byte costs 36 cycles from the vector's
+; jump to reti (was 55). The other states save SREG and compare as usual.
 
 #include <avr/io.h>
 #include "hal/avr/twi_isr.h"

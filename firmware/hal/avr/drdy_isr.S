@@ -1,0 +1,213 @@
+; The data-ready interrupt (the MPU-9250's INT on INT0 of the Uno, INT4 of the Mega;
+; board.h): counts it, stamps it with the microsecond clock and kicks the armed prefetch
+; (hal/avr/twi.h): the sample's burst read starts here, in the kick's slot, unless
+;   - a read is still on the wire (the bus is late; the main loop is woken to look at its
+;     budget) or a slot is pending, or the kick's slot waits to be collected: this sample
+;     is lost, and the main loop counts it from the gap in the counts;
+;   - a blocking transfer owns the bus: the slot is left pending, for it to start at its end;
+;   - the previous transfer's STOP is still on the wire: pending too, the main loop woken
+;     to start it.
+; The steps that start a slot are fx_twi_start_slot, below, which twi.cpp calls too for a
+; pending slot. Ten registers saved (avr-gcc's ISR saved 19 around its calls of micros(),
+; start_slot(), ticks() and start()): at 1 kHz on the Uno ~237 cycles a sample, the
+; interrupt 155 and the start 82, where they took ~338.
+
+#include <avr/io.h>
+#include "hal/avr/board.h"
+#include "hal/avr/twi_isr.h"
+
+#define RUN (_BV(TWINT) | _BV(TWEN) | _BV(TWIE))
+#define X fx_twi_xfer
+
+.global FX_DRDY_VECT
+.type FX_DRDY_VECT, @function
+FX_DRDY_VECT:
+  push  r24
+  in    r24, _SFR_IO_ADDR(SREG)
+  push  r24
+  push  r22
+  push  r23
+  push  r25
+  push  r26
+  push  r27
+  push  r28
+  push  r29
+  push  r30
+  push  r31
+  lds   r24, fx_drdy_n          ; ++count (subtracting -1: r1 may not be 0 here)
+  lds   r25, fx_drdy_n + 1
+  lds   r26, fx_drdy_n + 2
+  lds   r27, fx_drdy_n + 3
+  subi  r24, 0xFF
+  sbci  r25, 0xFF
+  sbci  r26, 0xFF
+  sbci  r27, 0xFF
+  sts   fx_drdy_n, r24
+  sts   fx_drdy_n + 1, r25
+  sts   fx_drdy_n + 2, r26
+  sts   fx_drdy_n + 3, r27
+  ldi   r28, lo8(fx_twi_pf)     ; Y: the prefetch
+  ldi   r29, hi8(fx_twi_pf)
+  ldd   r30, Y + PF_ARMED
+  tst   r30
+  breq  .Lout
+  ldd   r30, Y + PF_RUN
+  cpi   r30, 0xFF
+  brne  .Lwake                  ; still on the wire a whole period later: maybe stuck
+  ldd   r30, Y + PF_SLOT + S_STATE
+  cpi   r30, S_PENDING
+  breq  .Lout
+  ldd   r30, Y + PF_SLOT + PF_SLOT_SIZE + S_STATE
+  cpi   r30, S_PENDING
+  breq  .Lout
+  rjmp  .Lkick
+.Lwake:                         ; the main loop has work (hal/avr/clock.h, wake_main)
+  ldi   r24, 1
+  sts   fx_wake, r24
+.Lout:
+  pop   r31
+  pop   r30
+  pop   r29
+  pop   r28
+  pop   r27
+  pop   r26
+  pop   r25
+  pop   r23
+  pop   r22
+  pop   r24
+  out   _SFR_IO_ADDR(SREG), r24
+  pop   r24
+  reti
+
+.Lkick:
+  ldd   r23, Y + PF_KICK        ; Z: the kick's slot
+  movw  r30, r28
+  adiw  r30, PF_SLOT
+  tst   r23
+  breq  1f
+  adiw  r30, PF_SLOT_SIZE
+1:
+  ld    r22, Z
+  tst   r22                     ; kFree?
+  brne  .Lout
+  std   Z + S_DRDY_COUNT, r24
+  std   Z + S_DRDY_COUNT + 1, r25
+  std   Z + S_DRDY_COUNT + 2, r26
+  std   Z + S_DRDY_COUNT + 3, r27
+  ; micros() (clock.cpp) with interrupts off: (overflows << 15) | (TCNT1 >> 1), an overflow
+  ; still pending in TOV1 counted when TCNT1 has wrapped
+  lds   r24, fx_timer1_ovf
+  lds   r25, fx_timer1_ovf + 1
+  lds   r26, fx_timer1_ovf + 2
+  lds   r22, _SFR_MEM_ADDR(TCNT1L)  ; (low byte first: it latches the high one)
+  lds   r27, _SFR_MEM_ADDR(TCNT1H)
+  sbis  _SFR_IO_ADDR(TIFR1), TOV1
+  rjmp  2f
+  sbrc  r27, 7
+  rjmp  2f
+  subi  r24, 0xFF
+  sbci  r25, 0xFF
+  sbci  r26, 0xFF
+2:
+  lsr   r26
+  ror   r25
+  ror   r24
+  ror   r27
+  ror   r22
+  std   Z + S_DRDY_T, r22
+  std   Z + S_DRDY_T + 1, r27
+  std   Z + S_DRDY_T + 2, r24
+  std   Z + S_DRDY_T + 3, r25
+  ldi   r24, S_PENDING
+  st    Z, r24
+  ldi   r24, 1                  ; the next data-ready uses the other slot
+  eor   r24, r23
+  std   Y + PF_KICK, r24
+  lds   r24, fx_twi_blocking
+  tst   r24
+  brne  .Lout                   ; the blocking transfer starts it when it ends
+  rcall .Lstart_slot
+  sbrs  r24, 0
+  rjmp  .Lwake                  ; a STOP on the wire: the main loop starts it
+  rjmp  .Lout
+.size FX_DRDY_VECT, . - FX_DRDY_VECT
+
+; bool fx_twi_start_slot(uint8_t i) (twi.cpp, interrupts off): the pending slot i onto the
+; wire, the second burst with it if asked; false, leaving it pending, while the previous
+; transfer's STOP is still being sent. The C entry of the data-ready ISR's steps below.
+.global fx_twi_start_slot
+.type fx_twi_start_slot, @function
+fx_twi_start_slot:
+  push  r28
+  push  r29
+  ldi   r28, lo8(fx_twi_pf)
+  ldi   r29, hi8(fx_twi_pf)
+  mov   r23, r24
+  movw  r30, r28
+  adiw  r30, PF_SLOT
+  tst   r23
+  breq  1f
+  adiw  r30, PF_SLOT_SIZE
+1:
+  rcall .Lstart_slot
+  pop   r29
+  pop   r28
+  ret
+
+.Lstart_slot:                   ; Y: the prefetch; Z: slot r23. r24: started. Uses r25-r27.
+  lds   r24, _SFR_MEM_ADDR(TWCR)
+  sbrs  r24, TWSTO
+  rjmp  4f
+  ldi   r24, 0
+  ret
+4:
+  ldi   r25, 0
+  ldd   r24, Y + PF_CHAIN
+  std   Z + S_SECOND, r24
+  std   Y + PF_CHAIN, r25
+  std   Y + PF_IN_SECOND, r25
+  ldi   r26, BUS_ERROR
+  std   Z + S_RESULT_2, r26
+  ldi   r26, S_RUNNING
+  st    Z, r26
+  ldd   r26, Y + PF_BUDGET_1
+  ldd   r27, Y + PF_BUDGET_1 + 1
+  tst   r24
+  breq  3f
+  ldd   r26, Y + PF_BUDGET_2
+  ldd   r27, Y + PF_BUDGET_2 + 1
+3:
+  std   Y + PF_BUDGET, r26
+  std   Y + PF_BUDGET + 1, r27
+  std   Y + PF_RUN, r23
+  lds   r26, _SFR_MEM_ADDR(TCNT1L)
+  lds   r27, _SFR_MEM_ADDR(TCNT1H)
+  std   Y + PF_T0, r26
+  std   Y + PF_T0 + 1, r27
+  ; start(): SLA+W, the register byte, then the burst into the slot's bytes
+  ldd   r24, Y + PF_SLA7
+  lsl   r24
+  sts   X + TWI_X_SLA, r24
+  ldi   r24, lo8(fx_twi_pf + PF_REG)
+  sts   X + TWI_X_TX, r24
+  ldi   r24, hi8(fx_twi_pf + PF_REG)
+  sts   X + TWI_X_TX + 1, r24
+  ldi   r24, 1
+  sts   X + TWI_X_NTX, r24
+  adiw  r30, S_BYTES
+  out   _SFR_IO_ADDR(GPIOR1), r30
+  out   _SFR_IO_ADDR(GPIOR2), r31
+  ldd   r24, Y + PF_N
+  sts   X + TWI_X_NRX, r24
+  add   r24, r30
+  dec   r24
+  sts   X + TWI_X_LAST, r24
+  sts   X + TWI_X_INDEX, r25
+  sts   X + TWI_X_DONE, r25
+  ldi   r24, BUS_ERROR
+  sts   X + TWI_X_RESULT, r24
+  ldi   r24, RUN | _BV(TWSTA)
+  sts   _SFR_MEM_ADDR(TWCR), r24
+  ldi   r24, 1
+  ret
+.size fx_twi_start_slot, . - fx_twi_start_slot
