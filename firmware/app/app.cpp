@@ -39,7 +39,7 @@ const char kI2cName[] PROGMEM = "i2c: ";
 const char kStoppedAnswering[] PROGMEM = "stopped answering";
 }  // namespace
 
-App::App() : mpu_(twi_, mpu9250::kAddressAd0Low), ak_(twi_) {}
+App::App() : mpu_(mpu9250::kAddressAd0Low) {}
 
 void App::say(uint32_t now_us, const Text& t) { tm_.text(now_us, t.data(), t.size()); }
 

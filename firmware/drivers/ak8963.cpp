@@ -7,21 +7,21 @@ namespace fx {
 using namespace ak8963;
 
 SensorError Ak8963::set_mode(uint8_t cntl1) {
-  BusResult r = bus_.write_reg(kAddress, CNTL1, cntl1);
+  BusResult r = Bus::write_reg(kAddress, CNTL1, cntl1);
   if (r != BusResult::kOk) return from_bus(r);
   uint8_t back = 0;
-  r = bus_.read_regs(kAddress, CNTL1, &back, 1);
+  r = Bus::read_regs(kAddress, CNTL1, &back, 1);
   if (r != BusResult::kOk) return from_bus(r);
   if (back != cntl1) return SensorError::kVerify;
   cntl1_ = cntl1;
   // AK 6.3: after a mode change, wait at least 100 us before the next one.
-  bus_.delay_ms(1);
+  Bus::delay_ms(1);
   return SensorError::kNone;
 }
 
 SensorError Ak8963::configure() {
   uint8_t id = 0;
-  BusResult r = bus_.read_regs(kAddress, WIA, &id, 1);
+  BusResult r = Bus::read_regs(kAddress, WIA, &id, 1);
   if (r != BusResult::kOk) return from_bus(r);
   if (id != kWia) return SensorError::kWrongId;
 
@@ -30,7 +30,7 @@ SensorError Ak8963::configure() {
   if (e != SensorError::kNone) return e;
   e = set_mode(kModeFuseRom);
   if (e != SensorError::kNone) return e;
-  r = bus_.read_regs(kAddress, ASAX, asa_, 3);
+  r = Bus::read_regs(kAddress, ASAX, asa_, 3);
   if (r != BusResult::kOk) return from_bus(r);
   e = set_mode(kModePowerDown);
   if (e != SensorError::kNone) return e;

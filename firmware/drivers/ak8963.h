@@ -17,7 +17,7 @@ struct Ak8963Sample {
 class Ak8963 {
  public:
   // (asa_ by a loop: an initializer list made the Uno copy it from RAM, which cost more)
-  explicit Ak8963(Bus& bus) : bus_(bus) {
+  Ak8963() {
     for (uint8_t i = 0; i < 3; ++i) asa_[i] = 128;
   }
 
@@ -35,7 +35,6 @@ class Ak8963 {
  private:
   SensorError set_mode(uint8_t cntl1);
 
-  Bus& bus_;
   uint8_t asa_[3];  // 128 = no adjustment
   uint8_t cntl1_;  // (in static storage, app/app.h: zero at start)
 };

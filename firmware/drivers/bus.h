@@ -1,9 +1,10 @@
 // The small bus a sensor driver sees: register writes, burst reads and a delay.
 // Drivers include nothing else. A build has one bus, so the calls are direct, not virtual
-// (the drivers' eleven virtual calls and the vtable cost the Uno ~120 B of flash): the
-// platform derives its bus master from this class and defines the three members for it,
-// the AVR build on the TWI peripheral (hal/avr/twi.cpp); a host test would define them on
-// a register-file mock.
+// (the drivers' eleven virtual calls and the vtable cost the Uno ~120 B of flash), and
+// static: a driver holds no reference to it (loading one before each call cost the Uno
+// ~60 B). The platform derives its bus master from this class and defines the three
+// members for it, the AVR build on the TWI peripheral (hal/avr/twi.cpp); a host test would
+// define them on a register-file mock.
 #pragma once
 #include <stdint.h>
 
@@ -19,9 +20,9 @@ enum class BusResult : uint8_t {
 
 class Bus {
  public:
-  BusResult write_reg(uint8_t addr7, uint8_t reg, uint8_t value);
-  BusResult read_regs(uint8_t addr7, uint8_t reg, uint8_t* out, uint8_t n);
-  void delay_ms(uint16_t ms);
+  static BusResult write_reg(uint8_t addr7, uint8_t reg, uint8_t value);
+  static BusResult read_regs(uint8_t addr7, uint8_t reg, uint8_t* out, uint8_t n);
+  static void delay_ms(uint16_t ms);
 
  protected:
   Bus() = default;

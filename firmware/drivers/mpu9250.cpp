@@ -8,7 +8,7 @@ using namespace mpu9250;
 
 SensorError Mpu9250::probe() {
   uint8_t id = 0;
-  const BusResult r = bus_.read_regs(addr_, WHO_AM_I, &id, 1);
+  const BusResult r = Bus::read_regs(addr_, WHO_AM_I, &id, 1);
   if (r != BusResult::kOk) return from_bus(r);
   who_am_i_ = id;
   if (id == kWhoAmI9250) {
@@ -23,10 +23,10 @@ SensorError Mpu9250::probe() {
 }
 
 SensorError Mpu9250::write_checked(uint8_t reg, uint8_t value) {
-  BusResult r = bus_.write_reg(addr_, reg, value);
+  BusResult r = Bus::write_reg(addr_, reg, value);
   if (r != BusResult::kOk) return from_bus(r);
   uint8_t back = 0;
-  r = bus_.read_regs(addr_, reg, &back, 1);
+  r = Bus::read_regs(addr_, reg, &back, 1);
   if (r != BusResult::kOk) return from_bus(r);
   if (back != value) return SensorError::kVerify;
   if (n_checked_ < kChecked) checked_[n_checked_++] = Checked{reg, value};
@@ -39,9 +39,9 @@ SensorError Mpu9250::configure(const Mpu9250Config& c) {
 
   // H_RESET returns every register to its reset value (RM register 107); PS 4.19 gives
   // 100 ms for the registers to come up after a reset.
-  BusResult r = bus_.write_reg(addr_, PWR_MGMT_1, kHReset);
+  BusResult r = Bus::write_reg(addr_, PWR_MGMT_1, kHReset);
   if (r != BusResult::kOk) return from_bus(r);
-  bus_.delay_ms(100);
+  Bus::delay_ms(100);
 
   n_checked_ = 0;
   check_index_ = 0;
@@ -79,7 +79,7 @@ SensorError Mpu9250::check_next() {
   if (check_index_ >= n_checked_) check_index_ = 0;
   const Checked& c = checked_[check_index_++];
   uint8_t v = 0;
-  const BusResult r = bus_.read_regs(addr_, c.reg, &v, 1);
+  const BusResult r = Bus::read_regs(addr_, c.reg, &v, 1);
   if (r != BusResult::kOk) return from_bus(r);
   return v == c.value ? SensorError::kNone : SensorError::kVerify;
 }

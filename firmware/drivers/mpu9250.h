@@ -45,7 +45,7 @@ struct Mpu9250Sample {
 
 class Mpu9250 {
  public:
-  Mpu9250(Bus& bus, uint8_t addr7) : bus_(bus), addr_(addr7) {}
+  explicit Mpu9250(uint8_t addr7) : addr_(addr7) {}
 
   // Reads WHO_AM_I; accepts the MPU-9250 (0x71) and the MPU-9255 (0x73).
   SensorError probe();
@@ -72,7 +72,6 @@ class Mpu9250 {
 
   SensorError write_checked(uint8_t reg, uint8_t value);
 
-  Bus& bus_;
   uint8_t addr_;
   // The firmware's one Mpu9250 is in static storage (app/app.h): these start at zero
   // (kUnknown, none checked), which initializers would only write again at start-up.

@@ -225,6 +225,11 @@ void fx_twi_event() {
 namespace fx {
 namespace hal {
 
+uint32_t Twi::scl_hz_;
+uint16_t Twi::byte_ticks_x2_;
+uint16_t Twi::errors_;
+uint16_t Twi::recoveries_;
+
 void Twi::init(uint32_t scl_hz) {
   scl_hz_ = scl_hz;
   g_pf.run = kNone;  // (recover() has ended any read on the wire)
@@ -244,7 +249,7 @@ void Twi::init(uint32_t scl_hz) {
 // 32.8 ms), which only a transfer of more than 160 bytes at 100 kHz would reach (it takes
 // 23 ms at most even then).
 // Out of line: arm() and arm_second() call it too.
-__attribute__((noinline)) uint16_t Twi::budget_ticks(uint8_t nbytes) const {
+__attribute__((noinline)) uint16_t Twi::budget_ticks(uint8_t nbytes) {
   const uint32_t span = 1000u + static_cast<uint32_t>(nbytes) * byte_ticks_x2_;
   return span > 60000u ? 60000u : static_cast<uint16_t>(span);
 }
@@ -302,7 +307,7 @@ void Twi::off_wire() {
   }
 }
 
-bool Twi::overdue() const {
+bool Twi::overdue() {
   return g_pf.run != kNone && static_cast<uint16_t>(ticks() - g_pf.t0) > g_pf.budget;
 }
 
@@ -410,11 +415,11 @@ void Twi::recover() {
 // fx::Bus (drivers/bus.h) on the TWI master: the board's one bus is a hal::Twi.
 BusResult Bus::write_reg(uint8_t addr7, uint8_t reg, uint8_t value) {
   const uint8_t tx[2] = {reg, value};
-  return static_cast<hal::Twi*>(this)->transfer(addr7, tx, 2, nullptr, 0);
+  return hal::Twi::transfer(addr7, tx, 2, nullptr, 0);
 }
 
 BusResult Bus::read_regs(uint8_t addr7, uint8_t reg, uint8_t* out, uint8_t n) {
-  return static_cast<hal::Twi*>(this)->transfer(addr7, &reg, 1, out, n);
+  return hal::Twi::transfer(addr7, &reg, 1, out, n);
 }
 
 void Bus::delay_ms(uint16_t ms) {

@@ -22,7 +22,7 @@ namespace hal {
 
 class Twi final : public Bus {
  public:
-  void init(uint32_t scl_hz);
+  static void init(uint32_t scl_hz);
   // (write_reg, read_regs and delay_ms are fx::Bus's, defined in twi.cpp)
 
   // The prefetch: `n` (at most kPrefetchMax) bytes from `reg` of `addr7` on every
@@ -55,26 +55,29 @@ class Twi final : public Bus {
   // the wire at the next data-ready (collect() then checks its budget; without data-ready,
   // the next timer overflow wakes the loop for that).
 
-  uint16_t errors() const { return errors_; }
-  uint16_t recoveries() const { return recoveries_; }
+  static uint16_t errors() { return errors_; }
+  static uint16_t recoveries() { return recoveries_; }
 
  private:
   friend class fx::Bus;  // its write_reg and read_regs are transfers
-  BusResult transfer(uint8_t addr7, const uint8_t* tx, uint8_t ntx, uint8_t* rx, uint8_t nrx);
-  uint16_t budget_ticks(uint8_t nbytes) const;
-  void start_pending();
-  void off_wire();
-  void abort_prefetch();
-  bool overdue() const;
+  static BusResult transfer(uint8_t addr7, const uint8_t* tx, uint8_t ntx, uint8_t* rx,
+                            uint8_t nrx);
+  static uint16_t budget_ticks(uint8_t nbytes);
+  static void start_pending();
+  static void off_wire();
+  static void abort_prefetch();
+  static bool overdue();
   // Disables the TWI, clocks SCL nine times as a GPIO so a slave stuck mid-byte lets go of
   // SDA, sends a STOP by hand and re-enables the TWI (the usual I2C bus-clear sequence, as
   // in NXP UM10204 3.1.16).
-  void recover();
+  static void recover();
 
-  uint32_t scl_hz_;          // both set by init(), before any transfer
-  uint16_t byte_ticks_x2_;   // two 9-bit byte times in Timer1 ticks
-  uint16_t errors_;  // (the board's one Twi is in static storage: zero at start)
-  uint16_t recoveries_;
+  // A build has one TWI master (drivers/bus.h): its state is static, so the bus calls need
+  // no object, and the drivers hold none.
+  static uint32_t scl_hz_;         // both set by init(), before any transfer
+  static uint16_t byte_ticks_x2_;  // two 9-bit byte times in Timer1 ticks
+  static uint16_t errors_;
+  static uint16_t recoveries_;
 };
 
 }  // namespace hal
