@@ -90,6 +90,7 @@ static_assert(__builtin_offsetof(Prefetcher, armed) == PF_ARMED &&
                   __builtin_offsetof(Prefetcher, slot) == PF_SLOT &&
                   sizeof(Slot) == PF_SLOT_SIZE &&
                   __builtin_offsetof(Slot, state) == S_STATE &&
+                  __builtin_offsetof(Slot, result) == S_RESULT &&
                   __builtin_offsetof(Slot, result_2) == S_RESULT_2 &&
                   __builtin_offsetof(Slot, second) == S_SECOND &&
                   __builtin_offsetof(Slot, drdy_count) == S_DRDY_COUNT &&
@@ -97,7 +98,7 @@ static_assert(__builtin_offsetof(Prefetcher, armed) == PF_ARMED &&
                   __builtin_offsetof(Slot, bytes) == S_BYTES &&
                   __builtin_offsetof(Transfer, done) == TWI_X_DONE &&
                   __builtin_offsetof(Transfer, result) == TWI_X_RESULT &&
-                  kPending == S_PENDING && kRunning == S_RUNNING &&
+                  kPending == S_PENDING && kRunning == S_RUNNING && kEnded == S_ENDED &&
                   static_cast<uint8_t>(fx::BusResult::kError) == BUS_ERROR,
               "the offsets of hal/avr/twi_isr.h");
 

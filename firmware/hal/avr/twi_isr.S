@@ -3,10 +3,11 @@
 ; handled here: START and repeated START (send SLA+R/W), SLA+W or a data byte acknowledged
 ; (send the next register byte, or turn to reading with a repeated START), SLA+R
 ; acknowledged (ACK all but the last byte), a data byte received and acknowledged (store
-; it). Every other status (the last byte, NACKs, errors, the end of a write) goes to
-; fx_twi_event (twi.cpp), the C state machine that ends a transfer, called with the
-; registers a C function may clobber saved. So a 14-byte burst read costs one C interrupt
-; instead of nineteen.
+; it), and the last byte received (store it, end the read with a STOP, and a prefetch
+; slot's with it). Every other status (NACKs, errors, the end of a write, a read that
+; turns to the second burst) goes to fx_twi_event (twi.cpp), the C state machine, called
+; with the registers a C function may clobber saved. So a sample's reads call no C at
+; all, but one in rate / 100 for the AK8963's turn.
 ;
 ; A received byte, ~13 of the 18 interrupts of a sample's read, comes first and changes no
 ; flag: TWSR compared by cpse (TWPS is 0, twi.cpp, so TWSR is the status), the pointer in
@@ -60,7 +61,11 @@ TWI_vect:
   breq  .Ltx
   cpi   r24, 0x40               ; TW_MR_SLA_ACK
   breq  .Lmr_sla
+  cpi   r24, 0x58               ; TW_MR_DATA_NACK
+  breq  1f
   rjmp  .Lslow
+1:
+  rjmp  .Llast
 
 .Lsla:                          ; SLA+W first; after the register byte(s) SLA+R
   lds   r24, X + TWI_X_SLA
@@ -148,5 +153,49 @@ TWI_vect:
   pop   r1
   pop   r0
   rjmp  .Lout
+
+.Llast:                         ; the last byte, NACKed: the read ends here with a STOP
+  push  r31                     ; (twi.cpp's finish(kOk, true) and slot_ended(kOk))
+  in    r30, _SFR_IO_ADDR(GPIOR1)
+  in    r31, _SFR_IO_ADDR(GPIOR2)
+  lds   r24, _SFR_MEM_ADDR(TWDR)
+  st    Z, r24
+  lds   r24, fx_twi_pf + PF_RUN
+  cpi   r24, 0xFF
+  breq  5f                      ; a blocking transfer's
+  ldi   r30, lo8(fx_twi_pf + PF_SLOT)   ; a prefetch slot's: Z the slot
+  ldi   r31, hi8(fx_twi_pf + PF_SLOT)
+  sbrc  r24, 0
+  adiw  r30, PF_SLOT_SIZE
+  lds   r24, fx_twi_pf + PF_IN_SECOND
+  tst   r24
+  brne  6f
+  ldd   r24, Z + S_SECOND
+  tst   r24
+  brne  7f                      ; the second burst follows: the C starts it
+  std   Z + S_RESULT, r24       ; (kOk: 0)
+  rjmp  8f
+6:
+  ldi   r24, 0
+  std   Z + S_RESULT_2, r24     ; the second burst's (the first's stands)
+8:
+  ldi   r24, S_ENDED
+  st    Z, r24
+  ldi   r24, 0xFF
+  sts   fx_twi_pf + PF_RUN, r24
+  ldi   r24, 1                  ; for collect() (hal/avr/clock.h, wake_main)
+  sts   fx_wake, r24
+5:
+  ldi   r24, 0                  ; kOk
+  sts   X + TWI_X_RESULT, r24
+  ldi   r24, 1
+  sts   X + TWI_X_DONE, r24
+  ldi   r24, _BV(TWINT) | _BV(TWEN) | _BV(TWSTO)
+  sts   _SFR_MEM_ADDR(TWCR), r24
+  pop   r31
+  rjmp  .Lout
+7:
+  pop   r31
+  rjmp  .Lslow
 
 .size TWI_vect, .-TWI_vect
