@@ -196,7 +196,8 @@ uint8_t pending_slot() {
 
 // The statuses that end a transfer; TWI_vect (twi_isr.S) moves it on through the others:
 // START / repeated START (SLA+R/W), SLA+W and register bytes acknowledged (the next byte,
-// or a repeated START to read), SLA+R acknowledged, data bytes received and acknowledged.
+// or a repeated START to read), SLA+R acknowledged, data bytes received and acknowledged,
+// and ends a read at its last byte itself but for the turn to a prefetch's second burst.
 // Master transmitter then master receiver, ATmega328P datasheet 22.6-22.7 (status codes
 // Tables 22-3 and 22-4; the same on the ATmega2560, chapter 24).
 void fx_twi_event() {

@@ -1,5 +1,5 @@
-// The TWI interrupt's common states (twi_isr.S) and the transfer state it shares with
-// twi.cpp: the offsets below are static_asserted there.
+// The state the TWI interrupt (twi_isr.S) and the data-ready interrupt (drdy_isr.S) share
+// with twi.cpp: the offsets below are static_asserted there.
 #pragma once
 
 #define TWI_X_SLA 0    // uint8_t sla (7-bit address << 1 | R/W)
