@@ -10,13 +10,14 @@
 #include "twi_isr.h"
 
 // The transfer the ISR is working on. `done` is set by the ISR when it ends. (twi_isr.S
-// works on it too, hence C linkage.)
+// works on it too, hence C linkage.) Where the next received byte goes is in GPIOR1 (low
+// byte) and GPIOR2 (high), which the ISR reads and moves on with in/out (twi_isr.h).
 struct Transfer {
   uint8_t sla;  // 7-bit address << 1
   const uint8_t* tx;
   uint8_t ntx;
-  uint8_t* rx;    // where the next received byte goes (moved on by each)
-  uint8_t nrx;    // the bytes still to receive
+  uint8_t last;   // the low byte of the last received byte's address
+  uint8_t nrx;    // the bytes to receive
   uint8_t index;  // the register bytes sent
   volatile bool done;
   volatile fx::BusResult result;
@@ -29,19 +30,18 @@ void fx_twi_event() __attribute__((used));
 static_assert(__builtin_offsetof(Transfer, sla) == TWI_X_SLA &&
                   __builtin_offsetof(Transfer, tx) == TWI_X_TX &&
                   __builtin_offsetof(Transfer, ntx) == TWI_X_NTX &&
-                  __builtin_offsetof(Transfer, rx) == TWI_X_RX &&
+                  __builtin_offsetof(Transfer, last) == TWI_X_LAST &&
                   __builtin_offsetof(Transfer, nrx) == TWI_X_NRX &&
                   __builtin_offsetof(Transfer, index) == TWI_X_INDEX,
               "the offsets of hal/avr/twi_isr.h");
 #define g_xfer fx_twi_xfer
 
-namespace {
-
 // The prefetch (twi.h): its configuration, and two slots so that one sample can be read
 // while the previous one waits to be collected. Slots are used in turn, so they are
 // collected in the order they were read. A slot is kFree (armed, waiting for a data-ready),
 // kPending (kicked while a blocking transfer held the bus), kRunning (on the wire) or
-// kEnded (waiting for collect()).
+// kEnded (waiting for collect()). The data-ready ISR (drdy_isr.S) kicks it, hence C linkage
+// and the offsets asserted below.
 enum SlotState : uint8_t { kFree = 0, kPending, kRunning, kEnded };
 struct Slot {
   volatile uint8_t state;
@@ -69,9 +69,42 @@ struct Prefetcher {
   uint8_t take;               // the slot collect() looks at
   Slot slot[2];
 };
+extern "C" {
+Prefetcher fx_twi_pf;
+volatile bool fx_twi_blocking = false;  // a blocking transfer owns the bus
+}
+#define g_pf fx_twi_pf
+#define g_blocking fx_twi_blocking
+static_assert(__builtin_offsetof(Prefetcher, armed) == PF_ARMED &&
+                  __builtin_offsetof(Prefetcher, sla7) == PF_SLA7 &&
+                  __builtin_offsetof(Prefetcher, reg) == PF_REG &&
+                  __builtin_offsetof(Prefetcher, n) == PF_N &&
+                  __builtin_offsetof(Prefetcher, chain) == PF_CHAIN &&
+                  __builtin_offsetof(Prefetcher, budget_1) == PF_BUDGET_1 &&
+                  __builtin_offsetof(Prefetcher, budget_2) == PF_BUDGET_2 &&
+                  __builtin_offsetof(Prefetcher, run) == PF_RUN &&
+                  __builtin_offsetof(Prefetcher, in_second) == PF_IN_SECOND &&
+                  __builtin_offsetof(Prefetcher, t0) == PF_T0 &&
+                  __builtin_offsetof(Prefetcher, budget) == PF_BUDGET &&
+                  __builtin_offsetof(Prefetcher, kick) == PF_KICK &&
+                  __builtin_offsetof(Prefetcher, slot) == PF_SLOT &&
+                  sizeof(Slot) == PF_SLOT_SIZE &&
+                  __builtin_offsetof(Slot, state) == S_STATE &&
+                  __builtin_offsetof(Slot, result) == S_RESULT &&
+                  __builtin_offsetof(Slot, result_2) == S_RESULT_2 &&
+                  __builtin_offsetof(Slot, second) == S_SECOND &&
+                  __builtin_offsetof(Slot, drdy_count) == S_DRDY_COUNT &&
+                  __builtin_offsetof(Slot, drdy_t_us) == S_DRDY_T &&
+                  __builtin_offsetof(Slot, bytes) == S_BYTES &&
+                  __builtin_offsetof(Transfer, done) == TWI_X_DONE &&
+                  __builtin_offsetof(Transfer, result) == TWI_X_RESULT &&
+                  kPending == S_PENDING && kRunning == S_RUNNING && kEnded == S_ENDED &&
+                  static_cast<uint8_t>(fx::BusResult::kError) == BUS_ERROR,
+              "the offsets of hal/avr/twi_isr.h");
+
+namespace {
+
 constexpr uint8_t kNone = 0xFF;
-Prefetcher g_pf;
-volatile bool g_blocking = false;  // a blocking transfer owns the bus
 // The main loop has something to collect or start: wake it (clock.h)
 inline void main_due() { fx::hal::wake_main(); }
 
@@ -93,7 +126,10 @@ void start(uint8_t addr7, const uint8_t* tx, uint8_t ntx, uint8_t* rx, uint8_t n
   g_xfer.sla = static_cast<uint8_t>((addr7 << 1) | (ntx == 0 ? TW_READ : TW_WRITE));
   g_xfer.tx = tx;
   g_xfer.ntx = ntx;
-  g_xfer.rx = rx;
+  const uint16_t at = reinterpret_cast<uint16_t>(rx);
+  GPIOR1 = static_cast<uint8_t>(at);
+  GPIOR2 = static_cast<uint8_t>(at >> 8);
+  g_xfer.last = static_cast<uint8_t>(at + nrx - 1);
   g_xfer.nrx = nrx;
   g_xfer.index = 0;
   g_xfer.result = fx::BusResult::kError;
@@ -133,21 +169,10 @@ inline void finish(fx::BusResult r, bool stop) {
 }
 
 // The pending slot `i` onto the wire (interrupts off). False, leaving it pending, while
-// the previous transfer's STOP is still being sent.
-bool start_slot(uint8_t i) {
-  if (TWCR & _BV(TWSTO)) return false;
-  Slot& s = g_pf.slot[i];
-  s.second = g_pf.chain;
-  g_pf.chain = false;
-  s.result_2 = fx::BusResult::kError;
-  s.state = kRunning;
-  g_pf.in_second = false;
-  g_pf.budget = s.second ? g_pf.budget_2 : g_pf.budget_1;
-  g_pf.run = i;
-  g_pf.t0 = ticks();
-  start(g_pf.sla7, &g_pf.reg, 1, s.bytes, g_pf.n);
-  return true;
-}
+// the previous transfer's STOP is still being sent. In drdy_isr.S, whose data-ready ISR
+// starts a slot with the same steps.
+extern "C" bool fx_twi_start_slot(uint8_t i);
+#define start_slot fx_twi_start_slot
 
 // Waits up to 200 us for the previous transfer's STOP to leave the wire; false when it is
 // stuck.
@@ -171,7 +196,8 @@ uint8_t pending_slot() {
 
 // The statuses that end a transfer; TWI_vect (twi_isr.S) moves it on through the others:
 // START / repeated START (SLA+R/W), SLA+W and register bytes acknowledged (the next byte,
-// or a repeated START to read), SLA+R acknowledged, data bytes received and acknowledged.
+// or a repeated START to read), SLA+R acknowledged, data bytes received and acknowledged,
+// and ends a read at its last byte itself but for the turn to a prefetch's second burst.
 // Master transmitter then master receiver, ATmega328P datasheet 22.6-22.7 (status codes
 // Tables 22-3 and 22-4; the same on the ATmega2560, chapter 24).
 void fx_twi_event() {
@@ -188,7 +214,7 @@ void fx_twi_event() {
       finish(fx::BusResult::kNackData, true);
       break;
     case TW_MR_DATA_NACK:  // the last byte, not acknowledged, so the slave lets go of SDA
-      *g_xfer.rx = TWDR;
+      *reinterpret_cast<uint8_t*>(GPIOR1 | (GPIOR2 << 8)) = TWDR;
       finish(fx::BusResult::kOk, true);
       break;
     case TW_MT_ARB_LOST:  // == TW_MR_ARB_LOST
@@ -201,13 +227,18 @@ void fx_twi_event() {
 namespace fx {
 namespace hal {
 
+uint32_t Twi::scl_hz_;
+uint16_t Twi::byte_ticks_x2_;
+uint16_t Twi::errors_;
+uint16_t Twi::recoveries_;
+
 void Twi::init(uint32_t scl_hz) {
   scl_hz_ = scl_hz;
   g_pf.run = kNone;  // (recover() has ended any read on the wire)
   // Internal pull-ups as a fallback; modules carry their own 4.7k-10k to 3.3 V.
   FX_TWI_DDR &= ~(_BV(FX_SDA_BIT) | _BV(FX_SCL_BIT));
   FX_TWI_PORT |= _BV(FX_SDA_BIT) | _BV(FX_SCL_BIT);
-  TWSR = 0;  // prescaler 1
+  TWSR = 0;  // prescaler 1 (TWPS 0: TWI_vect reads TWSR as the status, unmasked)
   // SCL = F_CPU / (16 + 2 TWBR 4^TWPS) (ATmega328P 22.5.2): 400 kHz -> TWBR = 12.
   TWBR = static_cast<uint8_t>((F_CPU / scl_hz - 16) / 2);
   TWCR = _BV(TWEN);
@@ -220,7 +251,7 @@ void Twi::init(uint32_t scl_hz) {
 // 32.8 ms), which only a transfer of more than 160 bytes at 100 kHz would reach (it takes
 // 23 ms at most even then).
 // Out of line: arm() and arm_second() call it too.
-__attribute__((noinline)) uint16_t Twi::budget_ticks(uint8_t nbytes) const {
+__attribute__((noinline)) uint16_t Twi::budget_ticks(uint8_t nbytes) {
   const uint32_t span = 1000u + static_cast<uint32_t>(nbytes) * byte_ticks_x2_;
   return span > 60000u ? 60000u : static_cast<uint16_t>(span);
 }
@@ -278,7 +309,7 @@ void Twi::off_wire() {
   }
 }
 
-bool Twi::overdue() const {
+bool Twi::overdue() {
   return g_pf.run != kNone && static_cast<uint16_t>(ticks() - g_pf.t0) > g_pf.budget;
 }
 
@@ -352,26 +383,6 @@ void Twi::release() {
   sei();
 }
 
-void twi_prefetch_kick(uint32_t drdy_count, uint32_t drdy_t_us) {
-  if (!g_pf.armed) return;
-  Slot& s = g_pf.slot[g_pf.kick];
-  // Both slots wait to be collected, or the bus is late: this sample is lost, and the main
-  // loop counts it from the gap in the data-ready counts. A read still on the wire a whole
-  // period later may be stuck: the main loop looks at its budget now.
-  if (s.state != kFree || g_pf.run != kNone || pending_slot() != kNone) {
-    if (g_pf.run != kNone) main_due();
-    return;
-  }
-  s.drdy_count = drdy_count;
-  s.drdy_t_us = drdy_t_us;
-  s.state = kPending;
-  const uint8_t i = g_pf.kick;
-  g_pf.kick ^= 1;
-  // else the blocking transfer starts it when it ends; a STOP still on the wire leaves it
-  // to the main loop
-  if (!g_blocking && !start_slot(i)) main_due();
-}
-
 void Twi::recover() {
   ++recoveries_;
   cli();
@@ -406,11 +417,11 @@ void Twi::recover() {
 // fx::Bus (drivers/bus.h) on the TWI master: the board's one bus is a hal::Twi.
 BusResult Bus::write_reg(uint8_t addr7, uint8_t reg, uint8_t value) {
   const uint8_t tx[2] = {reg, value};
-  return static_cast<hal::Twi*>(this)->transfer(addr7, tx, 2, nullptr, 0);
+  return hal::Twi::transfer(addr7, tx, 2, nullptr, 0);
 }
 
 BusResult Bus::read_regs(uint8_t addr7, uint8_t reg, uint8_t* out, uint8_t n) {
-  return static_cast<hal::Twi*>(this)->transfer(addr7, &reg, 1, out, n);
+  return hal::Twi::transfer(addr7, &reg, 1, out, n);
 }
 
 void Bus::delay_ms(uint16_t ms) {
