@@ -11,7 +11,7 @@ import textwrap
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
@@ -187,6 +187,10 @@ def level_start(fs_accel):
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.sampled_from(FS), st.lists(st.tuples(*(I16,) * 9, st.booleans()), min_size=1,
                                       max_size=40))
+# +-2000 dps at 100 Hz, where p's unit is 7.6e-6 rad: the normalised increment (ahrs_fx.cpp)
+# once left |q| 8.5e-6 off after two steps there; that dt now measures |q| every sample
+@example((3, 0), [(-185, 236, -1996, -1, -18, 0, -3, 2, -1, False),
+                  (-1, 911, -2103, 3, 0, -13, 0, 0, 348, False)])
 def test_any_int16_input_keeps_a_unit_quaternion(fs, samples):
     gfs, afs = fs
     g0, a0, m0 = level_start(afs)

@@ -408,19 +408,19 @@ __attribute__((noinline)) uint8_t increment_scalar(AhrsFx* s, Work* k) {
 
 #endif
 
-// |q| = 1 kept by the increment (docs/filter.md): on 15 samples in 16, p becomes p' with
+// |q| = 1 kept by the increment (docs/filter.md): on 7 samples in 8, p becomes p' with
 // 1 + p' = (1 + p) / |1 + p| to second order, so that q + q (x) p' needs no normalisation.
 // With b = |p_v|^2 and N = |1 + p| = sqrt((1 + p_0)^2 + b):
 //   1 + g  = 1 / N             = 1 - p_0 + p_0^2 - b/2 + 3/2 p_0 b + 3/8 b^2 + O(p^3)
 //   1 + p'_0 = (1 + p_0) / N   = 1 - b/2 + p_0 b + 3/8 b^2 + O(p^3),    p'_v = p_v (1 + g).
 // With the 16-bit terms below, at the largest steps the bounds let through, |1 + p'| is 1
 // within 1.3e-7 and the rotation's angle, which depends on |p'_v| / (1 + p'_0) alone, is
-// (1 + p)'s within a relative 1e-7 (at k = 2, 25 Hz, 2e-6 and 1e-7: h's unit is coarse
-// there). p'_0's rounding to p's unit adds up to half a unit to both (1e-6 at 100 Hz), at
-// random from step to step; p_v's correction is rounded with its residue carried in
-// p_resid, as p itself is. What is left |q| drifts by until the next measurement
-// (normalize_q: every 16th sample, and wherever the bounds fail).
-const uint8_t kNormEvery = 16;
+// (1 + p)'s within a relative 1e-7. p' is rounded to p's unit with its residue carried in
+// p_resid, as p itself is (sigma-delta), so that its rounding walks neither. What is left
+// |q| drifts by until the next measurement (normalize_q: every 8th sample, and wherever
+// the bounds fail; k = S - 15 below 4, +-1000 deg/s and beyond at 100 Hz, measures on
+// every sample: p's unit is coarser there, and b's high word with it).
+const uint8_t kNormEvery = 8;
 #if defined(__AVR__)
 static_assert(kNormEvery == NORM_EVERY, "core/avr/ahrs_fx_avr.h");
 #else
@@ -453,8 +453,12 @@ bool normalised_increment(AhrsFx* s, Work* k) {
     s->p_resid_q16_ob[i] = static_cast<uint16_t>(t);
     k->p[i] = sat16(k->p[i] + (t >> 16));
   }
-  const int32_t p0n = -B + W - (Ph >> 7);              // p'_0, Q24, to units (2^-S)
-  k->p[0] = static_cast<int16_t>((p0n * d.norm_mk + 128) >> 8);
+  // p'_0, Q24, to units (2^-S) with its residue carried in p_resid[0] (sigma-delta), so that
+  // its rounding does not walk |q|
+  const int32_t p0n = -B + W - (Ph >> 7);
+  const int32_t t0 = static_cast<int32_t>(s->p_resid_q16_ob[0]) + p0n * d.norm_mk * 256;
+  s->p_resid_q16_ob[0] = static_cast<uint16_t>(t0);
+  k->p[0] = static_cast<int16_t>(t0 >> 16);
   return true;
 }
 #endif
@@ -536,7 +540,7 @@ __attribute__((noinline)) void dt_changed(const AhrsFx* s, AhrsFxDt* d, uint16_t
   d->norm_top = 0;
   d->norm_mb = d->norm_bm = 0;
   d->norm_mk = 0;
-  if (out_shift >= 2 && out_shift <= 7) {
+  if (out_shift >= 4 && out_shift <= 7) {
     d->norm_mk = static_cast<uint8_t>(1u << (out_shift - 1));
     d->norm_mb = static_cast<uint16_t>(1u << (17 - 2 * out_shift));
     d->norm_bm = static_cast<uint16_t>((bdt >> 16) << (9 - out_shift));

@@ -80,7 +80,7 @@ struct AhrsFxDt {
   uint8_t kdt_frac;   // kdt's next 8 bits, /256
   uint8_t kdt_acc;    // their sigma-delta: a sample uses kdt + the carry of kdt_acc + kdt_frac
   // The normalised increment (ahrs_fx.cpp, normalised_increment), for k = out_shift in
-  // [2, 7]: 2^(17 - 2k), b2 2^(9 - k) (bdt = b2 2^16), 2^(k - 1), and the bound of
+  // [4, 7]: 2^(17 - 2k), b2 2^(9 - k) (bdt = b2 2^16), 2^(k - 1), and the bound of
   // hi16(|p_v|^2)'s high byte (0: this dt always measures |q|)
   uint16_t norm_mb;
   uint16_t norm_bm;

@@ -2125,7 +2125,7 @@ ni_body:
   inc   r18
   cpi   r18, NORM_EVERY
   brlo  1f
-  st    X, ZERO                 ; every 16th: measure |q|
+  st    X, ZERO                 ; every 8th: measure |q|
   rjmp  ni_measure
 1:
   st    X, r18
@@ -2216,9 +2216,11 @@ ni_measure:                     ; p_0 (increment_scalar), |q| measured by integr
   add   r3, r0
   mov   r4, r1
   adc   r4, ZERO
-  lsl   r2
-  adc   r3, ZERO
+  ldd   r19, Y+S_PRESID+1       ; with p_resid[0]'s sigma-delta: t = resid_ob + that
+  add   r2, r19                 ; 2^8, its high word p'_0, its low word the new resid_ob
+  adc   r3, ZERO                ; (whose low byte stays)
   adc   r4, ZERO
+  std   Y+S_PRESID+1, r2
   std   Z+K_P, r3
   std   Z+K_P+1, r4
   NI_PV 1
@@ -2791,7 +2793,7 @@ fx_avr_dt_changed:
   ST32  D_OUT_ROUND
   std   Y+D_P_MAX, r22
   std   Y+D_P_MAX+1, r23
-  ; normalised_increment's constants for k = out_shift in [2, 7] (else 0): norm_mb =
+  ; normalised_increment's constants for k = out_shift in [4, 7] (else 0): norm_mb =
   ; 2^(17 - 2k), norm_bm = b2 2^(9 - k) (bdt = b2 2^16), norm_mk = 2^(k - 1), norm_top =
   ; 2^(2k - 3), or 0xFF from k = 6 on, or 0 unless bdt has that form and norm_bm < 2^14
   ldd   r20, Y+D_OUT_SHIFT
@@ -2801,19 +2803,23 @@ fx_avr_dt_changed:
   clr   r23
   clr   r25
   clr   r26
-  cpi   r20, 2
+  cpi   r20, 4
   brlt  16f
   cpi   r20, 8
   brge  16f
-  ldi   r25, 2                  ; norm_mk = 2^(k - 1): 2 << (k - 2)
-  ldi   r26, 2                  ; norm_top = 2^(2k - 3): 2 << 2 (k - 2)
-  ldi   r23, 0x20               ; norm_mb = 2^(17 - 2k): 2^13 >> 2 (k - 2)
+  ldi   r25, 8                  ; norm_mk = 2^(k - 1): 8 << (k - 4)
+  ldi   r26, 0x20               ; norm_top = 2^(2k - 3): 2^5 << 2 (k - 4)
+  ldi   r23, 0x02               ; norm_mb = 2^(17 - 2k): 2^9 >> 2 (k - 4)
   ldd   r19, Y+D_BDT+2
   lsr   r19
-  ror   r18                     ; norm_bm = b2 2^(9 - k): b2 2^7 >> (k - 2)
+  ror   r18
+  lsr   r19
+  ror   r18
+  lsr   r19
+  ror   r18                     ; norm_bm = b2 2^(9 - k): b2 2^5 >> (k - 4)
   mov   r21, r20
 14:
-  cpi   r21, 2
+  cpi   r21, 4
   breq  15f
   lsl   r25
   lsl   r26

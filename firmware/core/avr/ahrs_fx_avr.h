@@ -24,7 +24,7 @@
 #define S_BIAS_SUM 143   // int16_t bias_sum_q12[3]
 #define S_BIAS_COUNT 149 // uint8_t bias_count
 #define S_NORM_COUNT 150 // uint8_t norm_count
-#define NORM_EVERY 16    // kNormEvery (ahrs_fx.cpp)
+#define NORM_EVERY 8     // kNormEvery (ahrs_fx.cpp)
 #define BIAS_BATCH 8     // kBiasBatch (ahrs_fx.cpp)
 // dt below which the field's unit vector is kept (kFieldMemoDtUs, ahrs_fx.cpp): a
 // multiple of 256, so that the high byte alone decides
