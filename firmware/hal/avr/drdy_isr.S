@@ -80,13 +80,15 @@ FX_DRDY_VECT:
   reti
 
 .Lkick:
-  ldd   r23, Y + PF_KICK        ; Z: the kick's slot
-  movw  r30, r28
-  adiw  r30, PF_SLOT
-  tst   r23
-  breq  1f
-  adiw  r30, PF_SLOT_SIZE
-1:
+  ldd   r23, Y + PF_KICK        ; Z: the kick's slot, in the same cycles for either, so
+  movw  r30, r28                ; that the clock is read at the same point after the
+  adiw  r30, PF_SLOT            ; interrupt for both (a cycle apart, the two slots' stamps
+  mov   r22, r23                ; straddled a microsecond now and then, every other sample)
+  neg   r22
+  andi  r22, PF_SLOT_SIZE
+  add   r30, r22
+  ldi   r22, 0
+  adc   r31, r22
   ld    r22, Z
   tst   r22                     ; kFree?
   brne  .Lout
