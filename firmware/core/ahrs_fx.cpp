@@ -352,10 +352,6 @@ FX_INLINE uint16_t resid_ob(int32_t r) { return static_cast<uint16_t>(r + 0x8000
 FX_INLINE int32_t resid_of(uint16_t ob) { return static_cast<int32_t>(ob) - 0x8000; }
 
 #if !defined(__AVR__)
-// The per-axis p: rate (counts, sigma-delta) times kdt plus the gradient, rounded to
-// int16 with its residue carried (sigma-delta). i = 0 is the scalar part (gradient only).
-// (The AVR keeps t + 2^15, whose high word is p and low word the new residue's offset
-// binary; and resid + 2^15 - (uint16) bias, whose borrow is -carry.)
 // p_i = round(t / 2^16), t in Q16 p units with the residue in, to int16 with the new
 // residue kept; at most 0.5 rad per axis and step (the first-order step (13) means
 // nothing beyond): returns 1 when clamped
@@ -375,7 +371,11 @@ uint8_t p_round(AhrsFx* s, Work* k, const AhrsFxDt& d, uint8_t i, int32_t t) {
   return clamped;
 }
 
-// p_1..p_3, the body increment (49), (12), (43)
+// p_1..p_3, the body increment (49), (12), (43): the rate (counts, sigma-delta) times kdt
+// plus the gradient, rounded to int16 with its residue carried (sigma-delta); p_0, the
+// scalar part (the gradient alone), is increment_scalar's. (The AVR keeps t + 2^15, whose
+// high word is p and low word the new residue's offset binary; and resid + 2^15 -
+// (uint16) bias, whose borrow is -carry.)
 __attribute__((noinline)) uint8_t increment(AhrsFx* s, Work* k, const int16_t gyro[3]) {
   AhrsFxDt& d = s->dtc[s->dt_slot];
   // kdt's fraction by sigma-delta: kdt or kdt + 1 this sample, so that the angle
