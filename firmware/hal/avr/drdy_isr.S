@@ -19,6 +19,21 @@
 #define RUN (_BV(TWINT) | _BV(TWEN) | _BV(TWIE))
 #define X fx_twi_xfer
 
+; Z = &fx_twi_pf.slot[r23] (r23 0 or 1; Y = fx_twi_pf), in the same cycles for either
+; slot, so that the data-ready interrupt reads the clock at the same point after the
+; interrupt for both (a cycle apart, the two slots' stamps straddled a microsecond now and
+; then, every other sample). Clobbers r22.
+.macro SLOT_Z
+  movw  r30, r28
+  adiw  r30, PF_SLOT
+  mov   r22, r23
+  neg   r22
+  andi  r22, PF_SLOT_SIZE
+  add   r30, r22
+  ldi   r22, 0
+  adc   r31, r22
+.endm
+
 .global FX_DRDY_VECT
 .type FX_DRDY_VECT, @function
 FX_DRDY_VECT:
@@ -80,15 +95,8 @@ FX_DRDY_VECT:
   reti
 
 .Lkick:
-  ldd   r23, Y + PF_KICK        ; Z: the kick's slot, in the same cycles for either, so
-  movw  r30, r28                ; that the clock is read at the same point after the
-  adiw  r30, PF_SLOT            ; interrupt for both (a cycle apart, the two slots' stamps
-  mov   r22, r23                ; straddled a microsecond now and then, every other sample)
-  neg   r22
-  andi  r22, PF_SLOT_SIZE
-  add   r30, r22
-  ldi   r22, 0
-  adc   r31, r22
+  ldd   r23, Y + PF_KICK        ; Z: the kick's slot
+  SLOT_Z
   ld    r22, Z
   tst   r22                     ; kFree?
   brne  .Lout
@@ -145,18 +153,13 @@ fx_twi_start_slot:
   ldi   r28, lo8(fx_twi_pf)
   ldi   r29, hi8(fx_twi_pf)
   mov   r23, r24
-  movw  r30, r28
-  adiw  r30, PF_SLOT
-  tst   r23
-  breq  1f
-  adiw  r30, PF_SLOT_SIZE
-1:
+  SLOT_Z
   rcall .Lstart_slot
   pop   r29
   pop   r28
   ret
 
-.Lstart_slot:                   ; Y: the prefetch; Z: slot r23. r24: started. Uses r25-r27.
+.Lstart_slot:                   ; Y: the prefetch; Z: slot r23. r24: started. Uses r22-r27.
   lds   r24, _SFR_MEM_ADDR(TWCR)
   sbrs  r24, TWSTO
   rjmp  4f
@@ -186,30 +189,52 @@ fx_twi_start_slot:
   lds   r27, _SFR_MEM_ADDR(TCNT1H)
   std   Y + PF_T0, r26
   std   Y + PF_T0 + 1, r27
-  ; start(): SLA+W, the register byte, then the burst into the slot's bytes
+  ; SLA+W, the register byte, then the burst into the slot's bytes
   ldd   r24, Y + PF_SLA7
   lsl   r24
-  sts   X + TWI_X_SLA, r24
-  ldi   r24, lo8(fx_twi_pf + PF_REG)
-  sts   X + TWI_X_TX, r24
-  ldi   r24, hi8(fx_twi_pf + PF_REG)
-  sts   X + TWI_X_TX + 1, r24
-  ldi   r24, 1
-  sts   X + TWI_X_NTX, r24
+  ldi   r22, lo8(fx_twi_pf + PF_REG)
+  ldi   r23, hi8(fx_twi_pf + PF_REG)
+  ldi   r25, 1
   adiw  r30, S_BYTES
-  out   _SFR_IO_ADDR(GPIOR1), r30
-  out   _SFR_IO_ADDR(GPIOR2), r31
-  ldd   r24, Y + PF_N
-  sts   X + TWI_X_NRX, r24
-  add   r24, r30
-  dec   r24
-  sts   X + TWI_X_LAST, r24
-  sts   X + TWI_X_INDEX, r25
-  sts   X + TWI_X_DONE, r25
-  ldi   r24, BUS_ERROR
-  sts   X + TWI_X_RESULT, r24
-  ldi   r24, RUN | _BV(TWSTA)
-  sts   _SFR_MEM_ADDR(TWCR), r24
+  ldd   r26, Y + PF_N
+  rcall .Lstart_xfer
   ldi   r24, 1
   ret
 .size fx_twi_start_slot, . - fx_twi_start_slot
+
+; void fx_twi_start(uint8_t addr7, const uint8_t* tx, uint8_t ntx, uint8_t* rx, uint8_t nrx)
+; (twi.cpp's start(), interrupts off): a transfer onto the idle bus, no STOP still on the
+; wire: SLA+W when there are bytes to send (then a repeated START to read), else SLA+R.
+; The C entry of .Lstart_xfer, which the prefetch's start above uses too.
+.global fx_twi_start
+.type fx_twi_start, @function
+fx_twi_start:
+  lsl   r24
+  tst   r20
+  brne  1f
+  ori   r24, 1                  ; TW_READ
+1:
+  mov   r25, r20
+  movw  r30, r18
+  mov   r26, r16
+; (r24 SLA+R/W, r22:r23 tx, r25 ntx, Z rx, r26 nrx; clobbers r26, r27)
+.Lstart_xfer:
+  sts   X + TWI_X_SLA, r24
+  sts   X + TWI_X_TX, r22
+  sts   X + TWI_X_TX + 1, r23
+  sts   X + TWI_X_NTX, r25
+  out   _SFR_IO_ADDR(GPIOR1), r30
+  out   _SFR_IO_ADDR(GPIOR2), r31
+  sts   X + TWI_X_NRX, r26
+  add   r26, r30
+  dec   r26
+  sts   X + TWI_X_LAST, r26     ; the low byte of the last byte's address
+  ldi   r27, 0
+  sts   X + TWI_X_INDEX, r27
+  sts   X + TWI_X_DONE, r27
+  ldi   r27, BUS_ERROR
+  sts   X + TWI_X_RESULT, r27
+  ldi   r27, RUN | _BV(TWSTA)
+  sts   _SFR_MEM_ADDR(TWCR), r27
+  ret
+.size fx_twi_start, . - fx_twi_start

@@ -108,8 +108,6 @@ constexpr uint8_t kNone = 0xFF;
 // The main loop has something to collect or start: wake it (clock.h)
 inline void main_due() { fx::hal::wake_main(); }
 
-constexpr uint8_t kRun = _BV(TWINT) | _BV(TWEN) | _BV(TWIE);
-
 // Timer1 itself (2 ticks a microsecond, clock.cpp) for the transfer timeouts: one 16-bit
 // read, where micros() would hold interrupts off longer and delay the ISR below on every
 // byte. (Atomic: the data-ready ISR reads TCNT1 too, through the shared TEMP register.)
@@ -121,21 +119,11 @@ inline uint16_t ticks() {
   return t;
 }
 
-// Starts a transfer (the bus idle, no STOP still on the wire).
-void start(uint8_t addr7, const uint8_t* tx, uint8_t ntx, uint8_t* rx, uint8_t nrx) {
-  g_xfer.sla = static_cast<uint8_t>((addr7 << 1) | (ntx == 0 ? TW_READ : TW_WRITE));
-  g_xfer.tx = tx;
-  g_xfer.ntx = ntx;
-  const uint16_t at = reinterpret_cast<uint16_t>(rx);
-  GPIOR1 = static_cast<uint8_t>(at);
-  GPIOR2 = static_cast<uint8_t>(at >> 8);
-  g_xfer.last = static_cast<uint8_t>(at + nrx - 1);
-  g_xfer.nrx = nrx;
-  g_xfer.index = 0;
-  g_xfer.result = fx::BusResult::kError;
-  g_xfer.done = false;
-  TWCR = kRun | _BV(TWSTA);
-}
+// Starts a transfer (the bus idle, no STOP still on the wire): g_xfer set up, the receive
+// pointer in GPIOR1/GPIOR2, START. In drdy_isr.S, whose prefetch start shares the steps.
+extern "C" void fx_twi_start(uint8_t addr7, const uint8_t* tx, uint8_t ntx, uint8_t* rx,
+                             uint8_t nrx);
+#define start fx_twi_start
 
 // The slot on the wire has ended with r (for its current burst); interrupts off.
 void slot_ended(fx::BusResult r) {
