@@ -85,31 +85,5 @@ void clock_init() {
   TIMSK1 = _BV(TOIE1);
 }
 
-uint32_t micros() {
-  const uint8_t sreg = SREG;
-  cli();
-  uint32_t ovf = g_overflows;
-  const uint16_t ticks = TCNT1;
-  // An overflow that happened after cli() is pending, not yet counted: a small count means
-  // the timer already wrapped.
-  if ((TIFR1 & _BV(TOV1)) && ticks < 0x8000) ++ovf;
-  SREG = sreg;
-  // (ovf << 15) | (ticks >> 1): ovf's low three bytes and ticks as one 40-bit value shifted
-  // right once, of which the low 32 bits are the microseconds, moved into ovf's registers:
-  // seven instructions (avr-gcc's 32-bit form of the same took ~20, its plain shift a
-  // 15-step loop, ~100 cycles a call)
-  uint16_t lo = ticks;
-  __asm__(
-      "lsr  %C[o]\n\t"
-      "ror  %B[o]\n\t"
-      "ror  %A[o]\n\t"
-      "ror  %B[l]\n\t"
-      "ror  %A[l]\n\t"
-      "movw %C[o], %A[o]\n\t"
-      "movw %A[o], %A[l]"
-      : [o] "+r"(ovf), [l] "+r"(lo));
-  return ovf;
-}
-
 }  // namespace hal
 }  // namespace fx

@@ -8,8 +8,10 @@ namespace fx {
 namespace hal {
 
 void clock_init();
-// Safe with interrupts on or off (also inside an ISR).
-uint32_t micros();
+// Safe with interrupts on or off (also inside an ISR). In clock_us.S, whose read the
+// data-ready interrupt stamps samples with too.
+extern "C" uint32_t fx_micros();
+inline uint32_t micros() { return fx_micros(); }
 // The main loop's wake flag: set (by the interrupts, and by main-loop code that leaves work
 // for the next iteration) when the loop has something to do: a bus transfer to collect or
 // start (twi.cpp), a received byte (uart.cpp), a Timer1 overflow (one every 32.768 ms: its

@@ -104,33 +104,15 @@ FX_DRDY_VECT:
   std   Z + S_DRDY_COUNT + 1, r25
   std   Z + S_DRDY_COUNT + 2, r26
   std   Z + S_DRDY_COUNT + 3, r27
-  ; micros() (clock.cpp) with interrupts off: (overflows << 15) | (TCNT1 >> 1), an overflow
-  ; still pending in TOV1 counted when TCNT1 has wrapped
-  lds   r24, fx_timer1_ovf
-  lds   r25, fx_timer1_ovf + 1
-  lds   r26, fx_timer1_ovf + 2
-  lds   r22, _SFR_MEM_ADDR(TCNT1L)  ; (low byte first: it latches the high one)
-  lds   r27, _SFR_MEM_ADDR(TCNT1H)
-  sbis  _SFR_IO_ADDR(TIFR1), TOV1
-  rjmp  2f
-  sbrc  r27, 7
-  rjmp  2f
-  subi  r24, 0xFF
-  sbci  r25, 0xFF
-  sbci  r26, 0xFF
-2:
-  lsr   r26
-  ror   r25
-  ror   r24
-  ror   r27
-  ror   r22
+  call  fx_clock_us             ; the time (clock_us.S; interrupts are off)
   std   Z + S_DRDY_T, r22
-  std   Z + S_DRDY_T + 1, r27
+  std   Z + S_DRDY_T + 1, r23
   std   Z + S_DRDY_T + 2, r24
   std   Z + S_DRDY_T + 3, r25
   ldi   r24, S_PENDING
   st    Z, r24
-  ldi   r24, 1                  ; the next data-ready uses the other slot
+  ldd   r23, Y + PF_KICK        ; the next data-ready uses the other slot
+  ldi   r24, 1
   eor   r24, r23
   std   Y + PF_KICK, r24
   lds   r24, fx_twi_blocking
