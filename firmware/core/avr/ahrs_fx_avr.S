@@ -121,6 +121,16 @@ fx_restore_all:
   Q15_STEPS \sat
   brvs  \sat
 .endm
+; r26:r27 = q30_to_q15(r24-r27), q15_sat's saturation called where it is needed (the
+; rounding in line). Clobbers r24, r25.
+.macro Q15_R26
+  Q15_STEPS 88f
+  brvc  89f
+88:
+  rcall q15_sat
+  movw  r26, r24
+89:
+.endm
 ; (the steps before the last test: V set when they do not fit)
 .macro Q15_STEPS sat
   subi  r25, 0xC0
@@ -279,12 +289,7 @@ correct_q:
 
 ; Y+S_Q15+off = q30_to_q15(r24-r27)
 .macro Q15_ST off
-  Q15_STEPS 78f
-  brvc  79f
-78:
-  rcall q15_sat
-  movw  r26, r24
-79:
+  Q15_R26
   std   Y+S_Q15+\off, r26
   std   Y+S_Q15+\off+1, r27
 .endm
@@ -652,12 +657,7 @@ fx_avr_q15_of4:
 .if \x2
   SHL32 r24, r25, r26, r27
 .endif
-  Q15_STEPS 92f
-  brvc  93f
-92:
-  rcall q15_sat
-  movw  r26, r24
-93:
+  Q15_R26
   std   Z+K_R+2*\i, r26
   std   Z+K_R+2*\i+1, r27
 .endm
@@ -1313,12 +1313,7 @@ sqrt_sub:
   ldd   r23, Y+K_R+12+2*\i+1
   MULSS r24, r25, r26, r27, r16, r17, r20, r21
   MACC  r24, r25, r26, r27, r18, r19, r22, r23
-  Q15_STEPS 76f                 ; q15_of in line
-  brvc  77f
-76:
-  rcall q15_sat
-  movw  r26, r24
-77:
+  Q15_R26                       ; q15_of in line
   std   Y+K_E+2*\i, r26
   std   Y+K_E+2*\i+1, r27
 .endm
