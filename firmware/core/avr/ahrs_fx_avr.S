@@ -191,15 +191,10 @@ correct_q:
   ldd   r27, Y+3
   adc   r27, r20
   std   Y+3, r27
-  Q15_HEAD 1f
-2:
+  Q15_R26
   st    Z+, r26
   st    Z+, r27
   ret
-1:
-  rcall q15_sat
-  movw  r26, r24
-  rjmp  2b
 .size correct_q, .-correct_q
 
 ; d = the sign byte of the int32 whose top byte is t (0x00 or 0xFF)
