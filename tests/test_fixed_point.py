@@ -268,7 +268,7 @@ def test_extreme_dt_is_clamped_and_flagged():
 
 
 def test_state_fits_the_avr():
-    assert twin.library().fxt_state_size() <= 156  # bytes, host layout (AVR packs tighter: 151)
+    assert twin.library().fxt_state_size() <= 212  # bytes, host layout (AVR packs tighter: 205)
 
 
 @pytest.mark.parametrize("combo", list(itertools.product([0, 3], [0, 3])))

@@ -193,8 +193,8 @@ FX_AT(AhrsFx, q_q30, S_Q);
 FX_AT(AhrsFx, gyro_bias_q16, S_BIAS);
 FX_AT(AhrsFx, gyro_resid_q16_ob, S_GRESID);
 FX_AT(AhrsFx, p_resid_q16_ob, S_PRESID);
-FX_AT(AhrsFx, dtc, S_DTC);
 FX_AT(AhrsFx, dt_slot, S_DT_SLOT);
+FX_AT(AhrsFx, dtc, S_DTC);
 FX_AT(AhrsFx, mag_in, S_MAG_IN);
 FX_AT(AhrsFx, mag_unit_q15, S_MAG_UNIT);
 FX_AT(AhrsFxDt, dt_us, D_DT_US);
@@ -211,6 +211,7 @@ FX_AT(AhrsFxDt, norm_bm, D_NORM_BM);
 FX_AT(AhrsFxDt, norm_mk, D_NORM_MK);
 FX_AT(AhrsFxDt, norm_top, D_NORM_TOP);
 static_assert(sizeof(AhrsFxDt) == DTC_SIZE, "AhrsFxDt size (core/avr/ahrs_fx_avr.h)");
+static_assert(kAhrsDtSlots == DT_SLOTS, "DT_SLOTS (core/avr/ahrs_fx_avr.h)");
 FX_AT(Work, q, K_Q);
 FX_AT(Work, r, K_R);
 FX_AT(Work, a, K_A);
@@ -242,7 +243,7 @@ FX_AT(AhrsFx, bias_sum_q12, S_BIAS_SUM);
 FX_AT(AhrsFx, bias_count, S_BIAS_COUNT);
 FX_AT(AhrsFx, norm_count, S_NORM_COUNT);
 #undef FX_AT
-static_assert(sizeof(AhrsFx) == 151, "AhrsFx size (ahrs_fx.h)");
+static_assert(sizeof(AhrsFx) == 205, "AhrsFx size (ahrs_fx.h)");
 static_assert(kFieldMemoDtUs == FIELD_MEMO_DT_US, "core/avr/ahrs_fx_avr.h");
 #endif
 
@@ -486,8 +487,8 @@ __attribute__((noinline)) void integrate(AhrsFx* s, Work* k, bool normalised) {
 // The per-dt constants: p is kept in units of 2^-S rad, S = 30 - sh chosen so that one
 // gyro count is 0.5..1 unit (kdt in [2^15, 2^16)); sh is the bit length of k0's high word
 // (k0 < 2^32, so sh <= 16). A board's dt alternates between two values (the MPU-9250's
-// clock against the AVR's microseconds), so the state keeps two sets (select_dt) and this
-// runs only for a dt neither holds (on AVR as assembly, fx_avr_dt_changed, ~340 cycles
+// clock against the AVR's microseconds), so the state keeps sets of them (select_dt) and
+// this runs only for a dt whose slot holds another's (on AVR as assembly, fx_avr_dt_changed, ~340 cycles
 // against ~520 for this C++).
 FX_INLINE uint32_t shr_u32(uint32_t x, uint8_t n) {
   for (; n >= 8; n = static_cast<uint8_t>(n - 8)) x >>= 8;
@@ -552,11 +553,10 @@ __attribute__((noinline)) void dt_changed(const AhrsFx* s, AhrsFxDt* d, uint16_t
 #endif
 }
 
-// This sample's constants: the cached ones of dt, or else the other slot's recomputed (the
-// two slots then hold the last two intervals)
+// This sample's constants: the slot of dt's two low bits, recomputed unless it holds dt's
+// (a direct-mapped cache: dt and its neighbours each have a slot of their own)
 void select_dt(AhrsFx* s, uint16_t dt) {
-  if (s->dtc[s->dt_slot].dt_us == dt) return;
-  s->dt_slot ^= 1;
+  s->dt_slot = static_cast<uint8_t>(dt & (kAhrsDtSlots - 1));
   AhrsFxDt* d = &s->dtc[s->dt_slot];
   if (d->dt_us != dt) dt_changed(s, d, dt);
 }
@@ -689,8 +689,7 @@ void ahrs_fx_init(AhrsFx* s, const AhrsFxSettings* c) {
   s->gyro_us_q16 = gyro_us_q16_for(c->gyro_fs);
   s->beta_us_q16 = mulhi_u32_u16(kBetaC, c->beta_q16);
   s->zeta_us_q16 = mulhi_u32_u16(zeta_c_for(c->gyro_fs), c->zeta_q24);
-  dt_changed(s, &s->dtc[0], 0);
-  dt_changed(s, &s->dtc[1], 0);
+  for (uint8_t i = 0; i < kAhrsDtSlots; ++i) dt_changed(s, &s->dtc[i], 0);  // (slot 0's)
   s->dt_slot = 0;
   for (uint8_t i = 0; i < 3; ++i) {  // zero counts never fuse, so never match
     s->mag_in[i] = 0;

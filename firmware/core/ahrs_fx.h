@@ -66,6 +66,9 @@ struct AhrsFxSettings {
   int32_t declination_deg_q16;
 };
 
+// Slots of per-interval constants in the state (AhrsFx::dtc), indexed by dt's low bits
+constexpr uint8_t kAhrsDtSlots = 4;
+
 // The constants of one sample interval, from dt alone (ahrs_fx.cpp, dt_changed), and the
 // one state that goes with them (kdt_acc).
 struct AhrsFxDt {
@@ -88,7 +91,7 @@ struct AhrsFxDt {
   uint8_t norm_top;
 };
 
-// The whole filter state; the caller owns it (151 bytes on AVR).
+// The whole filter state; the caller owns it (205 bytes on AVR).
 struct AhrsFx {
   int32_t q_q30[4];
   int32_t gyro_bias_q16[3];
@@ -101,6 +104,7 @@ struct AhrsFx {
   uint8_t flags;
   // Derived from the settings by ahrs_fx_init (these three read on every update):
   bool zeta_on;
+  uint8_t dt_slot;  // dtc[dt_slot] is this sample's (below)
   uint32_t accel_lo;      // bounds of |f|^2 in counts^2
   uint32_t accel_hi;
   // q_q30 rounded to Q1.15 (q30_to_q15), for the next update's R(q) and q (x) p: made
@@ -111,11 +115,12 @@ struct AhrsFx {
   uint32_t beta_us_q16;   // beta * 2^31 per us, Q16
   uint32_t zeta_us_q16;   // bias gain per us, Q16
   int32_t declination_deg_q16;
-  // The constants of the last two sample intervals: a board's intervals alternate between
-  // two values (the MPU-9250's clock against the microsecond clock); dtc[dt_slot] is
-  // this sample's.
-  AhrsFxDt dtc[2];
-  uint8_t dt_slot;
+  // The constants of the sample intervals seen, one slot per value of dt's two low bits
+  // (select_dt). A board's intervals alternate between two values (the MPU-9250's clock
+  // against the microsecond clock), and where the CPU is busy when the data-ready edge
+  // comes, the interrupt's stamp can fall a microsecond late: one interval grows by one,
+  // the next shrinks by one. Those four neighbours map to four different slots.
+  AhrsFxDt dtc[kAhrsDtSlots];
   // The last field's counts and their unit vector (Q15), kept while samples come faster
   // than the AK8963 renews the field (dt under 8,960 us): the same counts then give the
   // same vector without the work (a memo; the integers do not change).

@@ -2318,45 +2318,33 @@ fx_avr_fuse:
   movw  r22, r28
   subi  r22, 0xFF
   sbci  r23, 0xFF
-  ; this sample's dt constants, s->dtc[s->dt_slot]; unless initialising, when dt is not
-  ; theirs, the other slot's (the slot flips), else fx_select_dt (select_dt, ahrs_fx.cpp)
+  ; this sample's dt constants, s->dtc[dt & 3] (dt_slot); unless initialising, when that
+  ; slot holds another dt's, fx_select_dt (select_dt, ahrs_fx.cpp) recomputes it
+.if DT_SLOTS != 4 || DTC_SIZE * (DT_SLOTS - 1) > 255
+.error "the slot's offset is one byte of (dt & 3) * DTC_SIZE"
+.endif
 1:
   movw  r28, r24                ; Y = s
+  mov   r19, r16
+  andi  r19, DT_SLOTS - 1       ; the slot
+  ldi   r30, DTC_SIZE
+  mul   r19, r30                ; r1:r0 = its offset, r1 = 0
   movw  r30, r24
+  add   r30, r0
+  adc   r31, r1
   subi  r30, lo8(-(S_DTC))
-  sbci  r31, hi8(-(S_DTC))      ; Z = dtc[0]
-  movw  r26, r30
-  adiw  r26, DTC_SIZE           ; X = dtc[1]
-  ldd   r0, Z+S_DT_SLOT-S_DTC
-  tst   r0
-  breq  2f
-  movw  r2, r26                 ; slot 1: Z = dtc[1], X = dtc[0]
-  movw  r26, r30
-  movw  r30, r2
-2:
+  sbci  r31, hi8(-(S_DTC))      ; Z = dtc[slot]
   ldd   r2, Z+D_DT_US
   ldd   r3, Z+D_DT_US+1
   cp    r2, r16
   cpc   r3, r17
-  breq  4f                      ; the current slot's
+  brne  2f
+  std   Y+S_DT_SLOT, r19        ; dt's own
+  rjmp  4f
+2:
   ldd   r2, Y+S_FLAGS
   sbrc  r2, 0                   ; F_INIT: as it is
   rjmp  4f
-  ld    r2, X+
-  ld    r3, X
-  sbiw  r26, 1
-  cp    r2, r16
-  cpc   r3, r17
-  brne  3f
-  movw  r30, r28                ; the other slot's: it becomes the current one
-  subi  r30, lo8(-(S_DT_SLOT))
-  sbci  r31, hi8(-(S_DT_SLOT))
-  ldi   r19, 1
-  eor   r0, r19
-  st    Z, r0
-  movw  r30, r26
-  rjmp  4f
-3:
   push  r18
   push  r20
   push  r21

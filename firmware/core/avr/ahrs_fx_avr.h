@@ -10,20 +10,21 @@
 #define S_PRESID 34      // uint16_t p_resid_q16_ob[4]
 #define S_FLAGS 42       // uint8_t flags
 #define S_ZETA_ON 43     // bool zeta_on
-#define S_ACCEL_LO 44    // uint32_t accel_lo
-#define S_ACCEL_HI 48    // uint32_t accel_hi
-#define S_Q15 52         // int16_t q_q15[4] (ldd from s reaches it: below 64)
-#define S_GYRO_US 60     // uint32_t gyro_us_q16
-#define S_BETA_US 64     // uint32_t beta_us_q16
-#define S_ZETA_US 68     // uint32_t zeta_us_q16
-#define S_DTC 76        // AhrsFxDt dtc[2]
+#define S_DT_SLOT 44     // uint8_t dt_slot
+#define S_ACCEL_LO 45    // uint32_t accel_lo
+#define S_ACCEL_HI 49    // uint32_t accel_hi
+#define S_Q15 53         // int16_t q_q15[4] (ldd from s reaches it: below 64)
+#define S_GYRO_US 61     // uint32_t gyro_us_q16
+#define S_BETA_US 65     // uint32_t beta_us_q16
+#define S_ZETA_US 69     // uint32_t zeta_us_q16
+#define S_DTC 77         // AhrsFxDt dtc[DT_SLOTS]
 #define DTC_SIZE 27
-#define S_DT_SLOT 130    // uint8_t dt_slot
-#define S_MAG_IN 131     // int16_t mag_in[3]
-#define S_MAG_UNIT 137   // int16_t mag_unit_q15[3]
-#define S_BIAS_SUM 143   // int16_t bias_sum_q12[3]
-#define S_BIAS_COUNT 149 // uint8_t bias_count
-#define S_NORM_COUNT 150 // uint8_t norm_count
+#define DT_SLOTS 4       // kAhrsDtSlots (ahrs_fx.h): the slot is dt & (DT_SLOTS - 1)
+#define S_MAG_IN 185     // int16_t mag_in[3]
+#define S_MAG_UNIT 191   // int16_t mag_unit_q15[3]
+#define S_BIAS_SUM 197   // int16_t bias_sum_q12[3]
+#define S_BIAS_COUNT 203 // uint8_t bias_count
+#define S_NORM_COUNT 204 // uint8_t norm_count
 #define NORM_EVERY 8     // kNormEvery (ahrs_fx.cpp)
 #define BIAS_BATCH 8     // kBiasBatch (ahrs_fx.cpp)
 // dt below which the field's unit vector is kept (kFieldMemoDtUs, ahrs_fx.cpp): a
