@@ -27,6 +27,9 @@ def test_integrating_body_rates_reproduces_attitude(name, seconds):
     assert frames.angle_between_deg(integrated, tr.q).max() < 1e-3
 
 
+# six-position holds the nose exactly up and down, where scipy warns of gimbal lock and
+# puts the whole turn into yaw, roll 0; the truth's angles must (and do) read the same there
+@pytest.mark.filterwarnings("ignore:Gimbal lock detected:UserWarning")
 @pytest.mark.parametrize("name", sorted(SCENARIOS))
 def test_angles_agree_with_scipy(name):
     tr = truth(name, 30, 200)
