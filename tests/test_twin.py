@@ -252,10 +252,12 @@ def edge_vectors():
     into a fifth byte, which is then dropped). (Its +-2^30 clamp, 16384 counts, is out
     of reach: the correction, at most 2 beta = 115 deg/s = 15,000 counts at +-250 deg/s, can
     never hold an attitude against that much.) The first part's dt alternates between two
-    values, as a board's do, with a third now and then: the dt constants' two slots, flipped
-    and replaced. Then the field's length swept from 20 to 2,300 counts (the block shift's
+    values, as a board's do, with a third now and then: the dt constants' slots (one per
+    value of dt's two low bits) hit, and replaced by a dt 4 us from theirs. Then the field's length swept from 20 to 2,300 counts (the block shift's
     byte, 24-bit and bit paths). Then 1 kHz with the field renewed every tenth sample, as
-    the AK8963's at 100 Hz (the unit vector kept for the same counts: reused, replaced).
+    the AK8963's at 100 Hz (the unit vector kept for the same counts: reused, replaced),
+    its intervals a board's 998.6 us with stamps up to 4 us late now and then (every slot
+    in use, and replaced).
     Last, dt = 3579 us, where kdt is 0xFFFF at +-250 deg/s (its fraction is then 0, as
     kdt + 1 would not fit)."""
     cfg = twin.TwinSettings(gyro_fs=0)
@@ -284,7 +286,9 @@ def edge_vectors():
     gg = np.concatenate([gg, g[:len(held)]])
     aa = np.concatenate([aa, a[:len(held)]])
     mm = np.concatenate([mm, held])
-    dt = np.concatenate([dt, np.full(len(held), 1000)])
+    stamps = np.floor(np.arange(len(held) + 1) * 998.63)
+    stamps[::7] += np.arange(len(stamps[::7])) % 5  # 0..4 us late
+    dt = np.concatenate([dt, np.diff(stamps).astype(int)])
     gg = np.concatenate([gg, np.tile([3000, -2000, 1000], (50, 1))])  # kdt = 0xFFFF
     aa = np.concatenate([aa, np.tile(a[0], (50, 1))])
     mm = np.concatenate([mm, np.tile(m[0], (50, 1))])
