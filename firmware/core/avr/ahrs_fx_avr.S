@@ -2238,6 +2238,13 @@ ni_chain:                       ; the clamped flag into fx_avr_fuse's frame, on 
   dec   r19
   brne  95b
 .endm
+; (the same in line, for the memo's hit: at 1 kHz nine samples in ten)
+.macro COPY6_INLINE from, to
+  .rept 6
+  ld    r0, \from+
+  st    \to+, r0
+  .endr
+.endm
 ; (the field's memo in fx_avr_fuse reads the unit vector right after the counts)
 .if S_MAG_UNIT != S_MAG_IN + 6
 .error "AhrsFx::mag_unit_q15 must follow mag_in"
@@ -2505,16 +2512,27 @@ fx_avr_fuse:
   subi  r26, lo8(-(S_MAG_IN))
   sbci  r27, hi8(-(S_MAG_IN))   ; X = s->mag_in
   movw  r30, r24                ; Z = raw.mag
-  ldi   r19, 6
-20:
-  ld    r0, Z+
+  ld    r0, Z+                  ; its six bytes against mag_in's, one compare chain
   ld    r18, X+
   cp    r0, r18
+  ld    r0, Z+
+  ld    r18, X+
+  cpc   r0, r18
+  ld    r0, Z+
+  ld    r18, X+
+  cpc   r0, r18
+  ld    r0, Z+
+  ld    r18, X+
+  cpc   r0, r18
+  ld    r0, Z+
+  ld    r18, X+
+  cpc   r0, r18
+  ld    r0, Z+
+  ld    r18, X+
+  cpc   r0, r18
   brne  21f
-  dec   r19
-  brne  20b
   movw  r30, r20                ; the same counts: k->m = s->mag_unit_q15 (at X now)
-  COPY6 X, Z
+  COPY6_INLINE X, Z
   rjmp  2f
 21:
   ldd   r26, Y+ARG_S            ; new counts: to s->mag_in
