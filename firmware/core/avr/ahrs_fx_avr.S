@@ -2515,21 +2515,11 @@ fx_avr_fuse:
   ld    r0, Z+                  ; its six bytes against mag_in's, one compare chain
   ld    r18, X+
   cp    r0, r18
+  .rept 5
   ld    r0, Z+
   ld    r18, X+
   cpc   r0, r18
-  ld    r0, Z+
-  ld    r18, X+
-  cpc   r0, r18
-  ld    r0, Z+
-  ld    r18, X+
-  cpc   r0, r18
-  ld    r0, Z+
-  ld    r18, X+
-  cpc   r0, r18
-  ld    r0, Z+
-  ld    r18, X+
-  cpc   r0, r18
+  .endr
   brne  21f
   movw  r30, r20                ; the same counts: k->m = s->mag_unit_q15 (at X now)
   COPY6_INLINE X, Z
