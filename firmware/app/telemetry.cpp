@@ -16,9 +16,10 @@ __attribute__((noinline)) FrameBuilder& Telemetry::begin(MsgId id, uint32_t t_us
   return fb_;
 }
 
-void Telemetry::send() {
-  const size_t n = fb_.finish();
-  if (!hal::uart_write(fb_.wire(), static_cast<uint16_t>(n))) ++tx_dropped_;
+// FrameBuilder::finish()'s CRC and COBS, done by the UART on the way into its ring (one walk
+// of the payload instead of three).
+__attribute__((noinline)) void Telemetry::send() {
+  if (!hal::uart_write_frame(fb_.payload(), static_cast<uint8_t>(fb_.payload_len()))) ++tx_dropped_;
 }
 
 void Telemetry::line(Text& t) {

@@ -43,6 +43,9 @@ class FrameBuilder {
   // wire()[0 .. the returned length). The builder must be begun again afterwards.
   size_t finish();
   const uint8_t* wire() const { return buf_; }
+  // The payload as written so far (the AVR queues it with hal::uart_write_frame, which
+  // does finish()'s steps on the way into the transmit ring).
+  const uint8_t* payload() const { return buf_ + kPayloadAt; }
   size_t payload_len() const { return end_ - kPayloadAt; }
 
  private:

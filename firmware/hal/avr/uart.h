@@ -14,6 +14,11 @@ constexpr uint8_t kUartRxBuffer = 128;
 void uart_init(uint32_t baud);
 // Queues all n bytes or none (a frame is never cut); false when there is no room.
 bool uart_write(const uint8_t* data, uint16_t n);
+// Queues the frame of an n-byte payload (n <= kMaxPayload, core/frame.h), CRC and COBS
+// computed on the way into the ring (uart_frame.S), all n + 4 bytes or none; false when
+// there is no room.
+extern "C" bool fx_uart_frame(const uint8_t* payload, uint8_t n);
+inline bool uart_write_frame(const uint8_t* payload, uint8_t n) { return fx_uart_frame(payload, n); }
 uint16_t uart_tx_free();
 bool uart_rx_available();
 // Next received byte, or -1.

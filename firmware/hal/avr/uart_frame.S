@@ -1,0 +1,159 @@
+; bool fx_uart_frame(const uint8_t* payload, uint8_t n) (uart.h, uart_write_frame): one
+; frame of the binary stream (core/frame.h: COBS(payload || crc16_le) || 0x00) queued in the
+; transmit ring (uart.cpp) in one walk of the payload: each byte goes through the CRC
+; (core/crc16.cpp's byte-wise reduction, 16 cycles) and COBS (frame.cpp's finish(): a zero
+; becomes the distance to the next) straight into the ring. FrameBuilder::finish() and
+; uart_write() walked it three times (the CRC, COBS in place, the copy): ~50 cycles a byte
+; on the Uno, here ~26. All n + 4 bytes or none (false: no room; a frame is never cut).
+; n <= kMaxPayload (96): one COBS block, no 0xFF codes.
+;
+; The CRC, x = hi ^ byte, y = x ^ (x >> 4):
+;   hi' = lo ^ (y << 4) ^ (y >> 3),  lo' = (y << 5) ^ y   (8-bit shifts)
+
+#include <avr/io.h>
+#include "hal/avr/uart_isr.h"
+
+#define B r18     /* the byte */
+#define CNT r19   /* ring slots left before its end (0: 256; 255: at least) */
+#define CODE r20  /* COBS: 1 + the non-zero bytes since the code's slot (Y) */
+#define PHASE r21 /* 0: the payload; 1: its CRC and the delimiter */
+#define N r22     /* bytes left in this phase */
+#define T r23
+#define LO r24    /* the CRC */
+#define HI r25
+
+; Z on, wrapping at the ring's end. (Z, CNT)
+.macro ADVANCE
+  dec   CNT
+  brne  9f
+  ldi   r30, lo8(fx_uart_tx)
+  ldi   r31, hi8(fx_uart_tx)
+9:
+.endm
+
+.global fx_uart_frame
+.type fx_uart_frame, @function
+fx_uart_frame:
+  push  r28
+  push  r29
+  movw  r26, r24                ; X: the payload
+  ; room: n + 4 bytes (the code, n + 2, the delimiter) of the free size - 1 - used
+  in    r0, _SFR_IO_ADDR(SREG)
+  cli
+#if FX_UART_TX_SIZE == 256
+  lds   r30, fx_uart_tx_tail
+  out   _SFR_IO_ADDR(SREG), r0
+  lds   r28, fx_uart_tx_head
+  mov   T, r30
+  sub   T, r28                  ; tail - head - 1 = the free bytes (mod 256)
+  dec   T
+  mov   r24, N
+  subi  r24, -4
+  cp    T, r24
+  brsh  1f
+  rjmp  .Lfull
+1:
+  ldi   r29, 0                  ; Y = the ring + head: the first code's slot
+  mov   CNT, r28
+  neg   CNT                     ; 256 - head
+#else
+  lds   r30, fx_uart_tx_tail
+  lds   r31, fx_uart_tx_tail + 1
+  out   _SFR_IO_ADDR(SREG), r0
+  lds   r28, fx_uart_tx_head
+  lds   r29, fx_uart_tx_head + 1
+  sub   r30, r28
+  sbc   r31, r29
+  subi  r30, 1
+  sbci  r31, 0
+  andi  r31, hi8(FX_UART_TX_SIZE - 1)   ; the free bytes
+  mov   r24, N
+  subi  r24, -4
+  cp    r30, r24
+  cpc   r31, r1
+  brsh  1f
+  rjmp  .Lfull
+1:
+  ldi   CNT, lo8(FX_UART_TX_SIZE)       ; slots to the end, 255 at most (a frame is shorter)
+  ldi   T, hi8(FX_UART_TX_SIZE)
+  sub   CNT, r28
+  sbc   T, r29
+  cpse  T, r1
+  ldi   CNT, 255
+#endif
+  subi  r28, lo8(-(fx_uart_tx))
+  sbci  r29, hi8(-(fx_uart_tx))
+  movw  r30, r28
+  adiw  r30, 1                  ; Z: the first data slot, after the code's
+  ADVANCE
+  ldi   CODE, 1
+  ldi   PHASE, 0
+  ldi   LO, 0xFF                ; kCrc16Init
+  ldi   HI, 0xFF
+.Lbyte:
+  ld    B, X+
+  eor   HI, B                   ; x
+  mov   T, HI
+  swap  T
+  andi  T, 0x0F
+  eor   HI, T                   ; y
+  mov   T, HI
+  swap  T
+  andi  T, 0xF0                 ; y << 4
+  eor   LO, T
+  lsl   T                       ; y << 5
+  eor   T, HI
+  lsr   HI
+  lsr   HI
+  lsr   HI
+  eor   HI, LO                  ; hi'
+  mov   LO, T                   ; lo'
+  tst   B
+  brne  3f
+  st    Y, CODE                 ; a zero: its slot takes the next code
+  movw  r28, r30
+  ldi   CODE, 0
+3:
+  st    Z+, B
+  inc   CODE
+  ADVANCE
+  dec   N
+  brne  .Lbyte
+  tst   PHASE
+  brne  .Lend
+  ; the CRC, little-endian, and the delimiter through the same steps, from the stack (their
+  ; own CRC is not used): the delimiter is a zero, so its step writes the last code
+  push  r1
+  push  HI
+  push  LO
+  in    r26, _SFR_IO_ADDR(SPL)
+  in    r27, _SFR_IO_ADDR(SPH)
+  adiw  r26, 1
+  ldi   N, 3
+  inc   PHASE
+  rjmp  .Lbyte
+.Lend:
+  pop   r0
+  pop   r0
+  pop   r0
+  subi  r30, lo8(fx_uart_tx)    ; the new head: Z, after the delimiter
+  sbci  r31, hi8(fx_uart_tx)
+  in    r0, _SFR_IO_ADDR(SREG)
+  cli
+  sts   fx_uart_tx_head, r30
+#if FX_UART_TX_SIZE != 256
+  sts   fx_uart_tx_head + 1, r31
+#endif
+  lds   r24, _SFR_MEM_ADDR(UCSR0B)
+  ori   r24, _BV(UDRIE0)
+  sts   _SFR_MEM_ADDR(UCSR0B), r24
+  out   _SFR_IO_ADDR(SREG), r0
+  ldi   r24, 1
+.Lret:
+  pop   r29
+  pop   r28
+  ret
+.Lfull:
+  ldi   r24, 0
+  rjmp  .Lret
+.size fx_uart_frame, . - fx_uart_frame
