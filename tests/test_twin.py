@@ -458,3 +458,13 @@ def test_avr_calibration_agrees_bit_for_bit(emulator, board):
     for i, part in enumerate(("accel", "gyro", "mag")):
         bad = np.flatnonzero(np.any(got[part] != want[:, 3 * i:3 * i + 3], axis=1))
         assert bad.size == 0, f"{part} differs first at record {bad[:1]}"
+    # calibration_apply_body, the app's step: big-endian counts in, body axes out. On the
+    # host it is calibrate's accel and gyro in body axes; on the AVR its own assembly.
+    body = twin.calibrate_body(rec)
+    assert np.array_equal(body[:, :3], twin.chip_to_body(want[:, :3]))
+    assert np.array_equal(body[:, 3:], twin.chip_to_body(want[:, 3:6]))
+    assert np.any(want[:, [1, 2, 4, 5]] == -32768)  # body axes' saturated negation exercised
+    got = twin.math_on_avr("calibrate_body", rec, board)
+    for i, part in enumerate(("accel", "gyro")):
+        bad = np.flatnonzero(np.any(got[part] != body[:, 3 * i:3 * i + 3], axis=1))
+        assert bad.size == 0, f"body {part} differs first at record {bad[:1]}"

@@ -193,9 +193,15 @@ void App::on_sample(const hal::Twi::Prefetch& pf) {
 
 void App::handle_sample(const hal::Twi::Prefetch& pf) {
   const uint32_t t_us = pf.drdy_t_us;
-  Mpu9250Sample s;
+  Mpu9250Sample s;  // the counts as read, for RAW frames and text lines
+  ImuRaw in;        // the filter's input
   BusResult r = pf.result;
-  if (r == BusResult::kOk) Mpu9250::parse_sample(pf.bytes, &s);
+  if (r == BusResult::kOk) {
+    // Chip-axis counts -> calibrated -> body axes (docs/frames.md), straight from the bytes
+    if (settings_.raw_on) Mpu9250::parse_sample(pf.bytes, &s);
+    calibration_apply_body(settings_.cal, cal_counts_, pf.bytes + mpu9250::kSampleAccelAt,
+                           pf.bytes + mpu9250::kSampleGyroAt, in.accel, in.gyro);
+  }
   twi_.release();  // the next data-ready may read from here on
   if (r != BusResult::kOk) {
     ++dropped_;
@@ -237,7 +243,7 @@ void App::handle_sample(const hal::Twi::Prefetch& pf) {
   if (raw_due) raw_count_ = 0;
   if (raw_due && !tm_.text_mode()) tm_.raw(t_us, s, mag_, mag_flags_);
   if (raw_due && tm_.text_mode() && !settings_.att_on) tm_.text_sample(nullptr, &s, mag_);
-  fuse(t_us, s, raw_due);
+  fuse(t_us, in, s, raw_due);
   last_sample_us_ = t_us;
   if (fault_ == Fault::kBusTimeout || fault_ == Fault::kDrdyTimeout) {
     set_fault(Fault::kNone, hal::micros());  // samples flow again
@@ -308,24 +314,8 @@ void App::apply_filter_settings() {
   field_cached_ = false;
 }
 
-// Chip axes to body axes in place (docs/frames.md, core/axes.h). Out of line: fuse() does
-// it three times.
-__attribute__((noinline)) static void to_body(int16_t v[3]) {
-  const Vec3i16 b = chip_to_body(Vec3i16{v[0], v[1], v[2]});
-  v[1] = b.y;
-  v[2] = b.z;
-}
-
-void App::fuse(uint32_t t_us, const Mpu9250Sample& s, bool raw_due) {
-  // Chip-axis counts -> calibrated -> body axes (docs/frames.md), then one filter update.
-  ImuRaw in;
-  for (uint8_t i = 0; i < 3; ++i) {
-    in.accel[i] = s.accel[i];
-    in.gyro[i] = s.gyro[i];
-  }
-  calibration_apply(settings_.cal, cal_counts_, in.accel, in.gyro, nullptr);
-  to_body(in.gyro);
-  to_body(in.accel);
+// in's accelerometer and gyro (handle_sample) with the field, then one filter update.
+void App::fuse(uint32_t t_us, ImuRaw& in, const Mpu9250Sample& s, bool raw_due) {
   if (!field_cached_) {  // a new field (at 1 kHz, one sample in ten), ASA or calibration
     const Vec3i16 ak = {mag_.field[0], mag_.field[1], mag_.field[2]};
     const Vec3i16 mc = ak8963_to_chip(ak8963_adjust(ak, ak_.asa()));
@@ -333,7 +323,9 @@ void App::fuse(uint32_t t_us, const Mpu9250Sample& s, bool raw_due) {
     field_body_[1] = mc.y;
     field_body_[2] = mc.z;
     calibration_apply_field(settings_.cal, cal_counts_, field_body_);
-    to_body(field_body_);
+    const Vec3i16 b = chip_to_body(Vec3i16{field_body_[0], field_body_[1], field_body_[2]});
+    field_body_[1] = b.y;
+    field_body_[2] = b.z;
     field_cached_ = true;
   }
   for (uint8_t i = 0; i < 3; ++i) in.mag[i] = field_body_[i];

@@ -40,7 +40,7 @@ class App {
   void load_settings();
   void apply_sensor_settings();
   void apply_filter_settings();
-  void fuse(uint32_t t_us, const Mpu9250Sample& s, bool raw_due);
+  void fuse(uint32_t t_us, ImuRaw& in, const Mpu9250Sample& s, bool raw_due);
   void poll_commands();
   void execute();
   void answer(const CommandResult& r);

@@ -22,6 +22,9 @@
 //       op 6 mul_ss / 7 mul_su / 8 mul_uu   16-bit a, b -> 32-bit product
 //       op 9 ak8963_to_chip + chip_to_body + ak8963_adjust: i16 h[3], u8 asa[3]
 //                                            -> i16 chip[3], i16 body[3], i16 adjusted[3]
+//       op 10 calibration_apply, one twin.CAL_RECORD -> i16 accel[3], gyro[3], mag[3]
+//       op 11 calibration_apply_body on the record's accel and gyro sent big-endian, as the
+//             MPU-9250 does                 -> i16 accel[3], gyro[3] (body axes)
 //   host -> board:  'E'   end: the board answers 'E' and sleeps (the emulator stops)
 // Any other byte is answered with '?' and ignored. Build: make -C firmware/bench.
 #include <avr/interrupt.h>
@@ -141,7 +144,7 @@ int main() {
                     : op == 7 ? fx::mul_su(static_cast<int16_t>(a), b)
                               : static_cast<int32_t>(fx::mul_uu(a, b));
         tx32(r);
-      } else if (op == 10) {  // calibration_apply on one record (twin.CAL_RECORD)
+      } else if (op == 10 || op == 11) {  // calibration on one record (twin.CAL_RECORD)
         fx::Calibration c;
         fx::CalibrationCounts k;
         int16_t v[9];
@@ -153,9 +156,20 @@ int main() {
         for (uint8_t i = 0; i < 9; ++i) k.gsens_q16[i] = static_cast<int16_t>(rx16());
         k.has_gsens = rx() != 0;
         for (uint8_t i = 0; i < 9; ++i) v[i] = static_cast<int16_t>(rx16());
-        fx::calibration_apply(c, k, v, v + 3, nullptr);  // as the app: the field apart
-        fx::calibration_apply_field(c, k, v + 6);
-        for (uint8_t i = 0; i < 9; ++i) tx16(static_cast<uint16_t>(v[i]));
+        if (op == 11) {
+          uint8_t be[12];
+          for (uint8_t i = 0; i < 6; ++i) {
+            be[2 * i] = static_cast<uint8_t>(static_cast<uint16_t>(v[i]) >> 8);
+            be[2 * i + 1] = static_cast<uint8_t>(v[i]);
+          }
+          int16_t out[6];
+          fx::calibration_apply_body(c, k, be, be + 6, out, out + 3);
+          for (uint8_t i = 0; i < 6; ++i) tx16(static_cast<uint16_t>(out[i]));
+        } else {
+          fx::calibration_apply(c, k, v, v + 3, nullptr);  // as the app: the field apart
+          fx::calibration_apply_field(c, k, v + 6);
+          for (uint8_t i = 0; i < 9; ++i) tx16(static_cast<uint16_t>(v[i]));
+        }
       } else if (op == 9) {
         fx::Vec3i16 h;
         h.x = static_cast<int16_t>(rx16());

@@ -1,5 +1,6 @@
 #include "calibration.h"
 
+#include "axes.h"
 #include "fx_math.h"  // dot3, hi16, sat16
 #if defined(__AVR__)
 #include "core/avr/calibration_avr.h"
@@ -130,6 +131,27 @@ void calibration_apply_field(const Calibration& c, const CalibrationCounts& k, i
   int16_t v[3];
   for (uint8_t i = 0; i < 3; ++i) v[i] = sat16(static_cast<int32_t>(mag[i]) - k.mag_offset[i]);
   mul_q14(c.mag, v, mag);
+#endif
+}
+
+// On AVR core/avr/calibration_avr.S (tests/test_twin.py compares the two bit for bit).
+void calibration_apply_body(const Calibration& c, const CalibrationCounts& k,
+                            const uint8_t accel_be[6], const uint8_t gyro_be[6], int16_t accel[3],
+                            int16_t gyro[3]) {
+#if defined(__AVR__)
+  fx_avr_calibrate_body(&c, &k, accel_be, gyro_be, accel, gyro);
+#else
+  for (uint8_t i = 0; i < 3; ++i) {
+    accel[i] = static_cast<int16_t>((accel_be[2 * i] << 8) | accel_be[2 * i + 1]);
+    gyro[i] = static_cast<int16_t>((gyro_be[2 * i] << 8) | gyro_be[2 * i + 1]);
+  }
+  calibration_apply(c, k, accel, gyro, nullptr);
+  const Vec3i16 a = chip_to_body(Vec3i16{accel[0], accel[1], accel[2]});
+  const Vec3i16 g = chip_to_body(Vec3i16{gyro[0], gyro[1], gyro[2]});
+  accel[1] = a.y;
+  accel[2] = a.z;
+  gyro[1] = g.y;
+  gyro[2] = g.z;
 #endif
 }
 

@@ -58,4 +58,11 @@ void calibration_apply(const Calibration& c, const CalibrationCounts& k, int16_t
                        int16_t gyro[3], int16_t mag[3]);
 void calibration_apply_field(const Calibration& c, const CalibrationCounts& k, int16_t mag[3]);
 
+// What the app feeds the filter, in one step: the accelerometer's and the gyro's counts as
+// the MPU-9250 sends them (three big-endian int16 each, RM registers 59..64 and 67..72),
+// calibrated (calibration_apply) and turned into body axes (chip_to_body, core/axes.h).
+void calibration_apply_body(const Calibration& c, const CalibrationCounts& k,
+                            const uint8_t accel_be[6], const uint8_t gyro_be[6], int16_t accel[3],
+                            int16_t gyro[3]);
+
 }  // namespace fx

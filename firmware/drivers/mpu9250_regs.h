@@ -28,6 +28,8 @@ constexpr uint8_t WHO_AM_I = 0x75;      // RM register 117
 
 // Burst from ACCEL_XOUT_H through GYRO_ZOUT_L: accel (6), temp (2), gyro (6).
 constexpr uint8_t kSampleBytes = 14;
+constexpr uint8_t kSampleAccelAt = ACCEL_XOUT_H - ACCEL_XOUT_H;  // the burst's offsets
+constexpr uint8_t kSampleGyroAt = GYRO_XOUT_H - ACCEL_XOUT_H;
 
 // PWR_MGMT_1 (RM register 107)
 constexpr uint8_t kHReset = 1 << 7;

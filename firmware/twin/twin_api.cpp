@@ -135,4 +135,26 @@ void fxt_calibrate_many(size_t n, const uint8_t* records, int16_t* out) {
   }
 }
 
+// calibration_apply_body on the same records, their accel and gyro sent big-endian (as
+// bench_uart's 'M' 11 does); out: accel, gyro in body axes.
+void fxt_calibrate_body_many(size_t n, const uint8_t* records, int16_t* out) {
+  for (size_t i = 0; i < n; ++i, records += 91, out += 6) {
+    fx::Calibration c;
+    fx::CalibrationCounts k;
+    memcpy(c.accel.m, records, 18);
+    memcpy(c.mag.m, records + 18, 18);
+    memcpy(k.gyro_bias, records + 36, 6);
+    memcpy(k.accel_offset, records + 42, 6);
+    memcpy(k.mag_offset, records + 48, 6);
+    memcpy(k.gsens_q16, records + 54, 18);
+    k.has_gsens = records[72] != 0;
+    uint8_t be[12];
+    for (int j = 0; j < 12; j += 2) {  // the record's little-endian int16, byte-swapped
+      be[j] = records[73 + j + 1];
+      be[j + 1] = records[73 + j];
+    }
+    fx::calibration_apply_body(c, k, be, be + 6, out, out + 3);
+  }
+}
+
 }  // extern "C"

@@ -82,6 +82,7 @@ def library(ubsan: bool = False) -> ctypes.CDLL:
         "fxt_chip_to_body_many": [size_t, _i16p, _i16p],
         "fxt_asa_adjust_many": [size_t, _i16p, _u8p, _i16p],
         "fxt_calibrate_many": [size_t, ctypes.c_void_p, _i16p],
+        "fxt_calibrate_body_many": [size_t, ctypes.c_void_p, _i16p],
     }
     for name, args in sigs.items():
         fn = getattr(lib, name)
@@ -258,6 +259,15 @@ def calibrate(records: np.ndarray) -> np.ndarray:
     return out
 
 
+def calibrate_body(records: np.ndarray) -> np.ndarray:
+    """calibration_apply_body on CAL_RECORD records, their accel and gyro as the MPU-9250's
+    big-endian bytes: (n, 6) int16, accel and gyro in body axes."""
+    rec = np.ascontiguousarray(np.asarray(records).astype(CAL_RECORD))
+    out = np.zeros((len(rec), 6), np.int16)
+    library().fxt_calibrate_body_many(len(rec), rec.ctypes.data_as(ctypes.c_void_p), out)
+    return out
+
+
 def asa_adjust(h, asa) -> np.ndarray:
     h = np.ascontiguousarray(np.asarray(h, dtype=np.int16).ravel())
     a = np.ascontiguousarray(np.broadcast_to(np.asarray(asa, dtype=np.uint8), h.shape))
@@ -372,6 +382,7 @@ MATH_OPS = {
              np.dtype([("chip", "<i2", 3), ("body", "<i2", 3), ("adj", "<i2", 3)])),
     "calibrate": (10, CAL_RECORD, np.dtype([("accel", "<i2", 3), ("gyro", "<i2", 3),
                                             ("mag", "<i2", 3)])),
+    "calibrate_body": (11, CAL_RECORD, np.dtype([("accel", "<i2", 3), ("gyro", "<i2", 3)])),
 }
 
 

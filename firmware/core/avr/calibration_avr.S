@@ -188,3 +188,68 @@ fx_avr_calibrate_field:
   POP_ALL
   ret
 .size fx_avr_calibrate_field, .-fx_avr_calibrate_field
+
+; void fx_avr_calibrate_body(const Calibration* c, const CalibrationCounts* k,
+;                            const uint8_t* accel_be, const uint8_t* gyro_be, int16_t accel[3],
+;                            int16_t gyro[3]): calibration_apply_body, the MPU-9250's
+; big-endian counts copied little-endian into accel and gyro, calibrated there by
+; fx_avr_calibrate, then in body axes (core/axes.h: y and z negated, -32768 to 32767). ~70
+; cycles around fx_avr_calibrate, where the C++ parse, copy and remaps took ~240.
+.global fx_avr_calibrate_body
+.type fx_avr_calibrate_body, @function
+fx_avr_calibrate_body:
+  push  r14
+  push  r15
+  push  r16
+  push  r17
+  movw  r26, r20
+  movw  r30, r16
+  rcall .Lswap3                 ; accel_be -> accel
+  movw  r26, r18
+  movw  r30, r14
+  rcall .Lswap3                 ; gyro_be -> gyro
+  movw  r20, r16
+  movw  r18, r14
+  rcall fx_avr_calibrate        ; (r14-r17 kept)
+  movw  r30, r16
+  rcall .Lneg_yz
+  movw  r30, r14
+  rcall .Lneg_yz
+  pop   r17
+  pop   r16
+  pop   r15
+  pop   r14
+  ret
+
+.Lswap3:                        ; three big-endian int16 at X to little-endian at Z
+  ld    r0, X+
+  std   Z+1, r0
+  ld    r0, X+
+  st    Z, r0
+  ld    r0, X+
+  std   Z+3, r0
+  ld    r0, X+
+  std   Z+2, r0
+  ld    r0, X+
+  std   Z+5, r0
+  ld    r0, X+
+  std   Z+4, r0
+  ret
+
+.Lneg_yz:                       ; v[1] and v[2] of the vector at Z negated (axes_neg)
+  adiw  r30, 2
+  rcall 1f                      ; v[1], then on into v[2]
+1:
+  ld    r22, Z
+  ldd   r23, Z+1
+  com   r23
+  neg   r22
+  sbci  r23, 0xFF               ; V: the value was -32768
+  brvc  2f
+  ldi   r22, 0xFF
+  ldi   r23, 0x7F
+2:
+  st    Z+, r22
+  st    Z+, r23
+  ret
+.size fx_avr_calibrate_body, .-fx_avr_calibrate_body

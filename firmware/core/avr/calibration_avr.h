@@ -20,6 +20,10 @@ struct CalibrationCounts;
 }
 extern "C" void fx_avr_calibrate(const fx::Calibration* c, const fx::CalibrationCounts* k,
                                  int16_t* accel, int16_t* gyro);
+// calibration_apply_body: the counts big-endian in, body axes out.
+extern "C" void fx_avr_calibrate_body(const fx::Calibration* c, const fx::CalibrationCounts* k,
+                                      const uint8_t* accel_be, const uint8_t* gyro_be,
+                                      int16_t* accel, int16_t* gyro);
 extern "C" void fx_avr_calibrate_field(const fx::Calibration* c, const fx::CalibrationCounts* k,
                                        int16_t* mag);
 #endif
