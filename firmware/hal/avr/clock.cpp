@@ -2,6 +2,8 @@
 
 #include <avr/interrupt.h>
 
+#include "uart_isr.h"
+
 // Timer1 overflows: one per 32.768 ms (C linkage: the data-ready ISR, drdy_isr.S, reads the
 // time too)
 extern "C" {
@@ -32,6 +34,9 @@ constexpr uint8_t kPaint = 0xC5;
 }
 extern "C" void fx_paint_stack() __attribute__((naked, used, section(".init3")));
 extern "C" void fx_paint_stack() {
+#if defined(FX_UART_TX_AT)
+  SP = FX_UART_TX_AT - 1;  // the stack below the transmit ring, RAM's top page (uart_isr.h)
+#endif
   uint8_t* p = &__heap_start;
   const uint8_t* top = reinterpret_cast<uint8_t*>(SP) - 2;
   while (p < top) *p++ = kPaint;

@@ -20,13 +20,18 @@ struct TxIndexOf<true> {
 using TxIndex = TxIndexOf<fx::hal::kUartTxBuffer <= 256>::type;
 }  // namespace
 
-// The transmit ring, which the UDRE interrupt (uart_isr.S) empties, hence C linkage.
+// The transmit ring, which the UDRE interrupt (uart_isr.S) empties, hence C linkage. (On the
+// Uno the ring is RAM's top page, uart_isr.h.)
 extern "C" {
+#if !defined(FX_UART_TX_AT)
 uint8_t fx_uart_tx[fx::hal::kUartTxBuffer];
+#define g_tx fx_uart_tx
+#else
+#define g_tx (reinterpret_cast<uint8_t*>(FX_UART_TX_AT))
+#endif
 volatile TxIndex fx_uart_tx_head = 0;  // written by the main loop
 volatile TxIndex fx_uart_tx_tail = 0;  // written by the UDRE ISR
 }
-#define g_tx fx_uart_tx
 #define g_tx_head fx_uart_tx_head
 #define g_tx_tail fx_uart_tx_tail
 
@@ -77,6 +82,7 @@ uint16_t uart_tx_free() {
 
 bool uart_write(const uint8_t* data, uint16_t n) {
   if (uart_tx_free() < n) return false;
+  if (n == 0) return true;  // (the interrupt is on only while the ring holds bytes)
   const TxIndex head = g_tx_head;
   // Up to the end of the ring, then from its start: pointer copies, no mask per byte.
   uint16_t first = static_cast<uint16_t>(kUartTxBuffer - head);

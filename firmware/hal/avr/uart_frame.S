@@ -4,7 +4,7 @@
 ; (core/crc16.cpp's byte-wise reduction, 16 cycles) and COBS (frame.cpp's finish(): a zero
 ; becomes the distance to the next) straight into the ring. FrameBuilder::finish() and
 ; uart_write() walked it three times (the CRC, COBS in place, the copy): ~50 cycles a byte
-; on the Uno, here ~26. All n + 4 bytes or none (false: no room; a frame is never cut).
+; on the Uno, here ~24. All n + 4 bytes or none (false: no room; a frame is never cut).
 ; n <= kMaxPayload (96): one COBS block, no 0xFF codes.
 ;
 ; The CRC, x = hi ^ byte, y = x ^ (x >> 4):
@@ -14,7 +14,7 @@
 #include "hal/avr/uart_isr.h"
 
 #define B r18     /* the byte */
-#define CNT r19   /* ring slots left before its end (0: 256; 255: at least) */
+#define CNT r19   /* (the Mega) ring slots left before its end, 255 when more */
 #define CODE r20  /* COBS: 1 + the non-zero bytes since the code's slot (Y) */
 #define PHASE r21 /* 0: the payload; 1: its CRC and the delimiter */
 #define N r22     /* bytes left in this phase */
@@ -22,13 +22,20 @@
 #define LO r24    /* the CRC */
 #define HI r25
 
-; Z on, wrapping at the ring's end. (Z, CNT)
-.macro ADVANCE
+; B into the ring's next slot, Z. The Uno's ring is one 256-byte page (uart_isr.h): the
+; slot's address is its index in r30, which wraps by itself.
+.macro PUT
+#if defined(FX_UART_TX_AT)
+  st    Z, B
+  inc   r30
+#else
+  st    Z+, B
   dec   CNT
   brne  9f
   ldi   r30, lo8(fx_uart_tx)
   ldi   r31, hi8(fx_uart_tx)
 9:
+#endif
 .endm
 
 .global fx_uart_frame
@@ -40,7 +47,7 @@ fx_uart_frame:
   ; room: n + 4 bytes (the code, n + 2, the delimiter) of the free size - 1 - used
   in    r0, _SFR_IO_ADDR(SREG)
   cli
-#if FX_UART_TX_SIZE == 256
+#if defined(FX_UART_TX_AT)
   lds   r30, fx_uart_tx_tail
   out   _SFR_IO_ADDR(SREG), r0
   lds   r28, fx_uart_tx_head
@@ -50,12 +57,10 @@ fx_uart_frame:
   mov   r24, N
   subi  r24, -4
   cp    T, r24
-  brsh  1f
-  rjmp  .Lfull
-1:
-  ldi   r29, 0                  ; Y = the ring + head: the first code's slot
-  mov   CNT, r28
-  neg   CNT                     ; 256 - head
+  brlo  .Lfull
+  ldi   r29, hi8(FX_UART_TX_AT) ; Y: the first code's slot
+  movw  r30, r28
+  inc   r30                     ; Z: the first data slot
 #else
   lds   r30, fx_uart_tx_tail
   lds   r31, fx_uart_tx_tail + 1
@@ -71,21 +76,18 @@ fx_uart_frame:
   subi  r24, -4
   cp    r30, r24
   cpc   r31, r1
-  brsh  1f
-  rjmp  .Lfull
-1:
-  ldi   CNT, lo8(FX_UART_TX_SIZE)       ; slots to the end, 255 at most (a frame is shorter)
+  brlo  .Lfull
+  ldi   CNT, lo8(FX_UART_TX_SIZE)       ; slots to the end
   ldi   T, hi8(FX_UART_TX_SIZE)
   sub   CNT, r28
   sbc   T, r29
   cpse  T, r1
-  ldi   CNT, 255
-#endif
+  ldi   CNT, 255                ; (a frame is shorter)
   subi  r28, lo8(-(fx_uart_tx))
   sbci  r29, hi8(-(fx_uart_tx))
-  movw  r30, r28
-  adiw  r30, 1                  ; Z: the first data slot, after the code's
-  ADVANCE
+  movw  r30, r28                ; Y: the first code's slot
+  PUT                           ; (B: any) Z: the first data slot
+#endif
   ldi   CODE, 1
   ldi   PHASE, 0
   ldi   LO, 0xFF                ; kCrc16Init
@@ -114,9 +116,8 @@ fx_uart_frame:
   movw  r28, r30
   ldi   CODE, 0
 3:
-  st    Z+, B
+  PUT
   inc   CODE
-  ADVANCE
   dec   N
   brne  .Lbyte
   tst   PHASE
@@ -132,28 +133,46 @@ fx_uart_frame:
   ldi   N, 3
   inc   PHASE
   rjmp  .Lbyte
+.Lfull:
+  ldi   r24, 0
+  rjmp  .Lret
 .Lend:
   pop   r0
   pop   r0
   pop   r0
-  subi  r30, lo8(fx_uart_tx)    ; the new head: Z, after the delimiter
-  sbci  r31, hi8(fx_uart_tx)
   in    r0, _SFR_IO_ADDR(SREG)
   cli
+#if defined(FX_UART_TX_AT)
+  sts   fx_uart_tx_head, r30    ; Z, after the delimiter
+  ; The interrupt is off when the ring was empty (uart_isr.S): with the transmitter idle,
+  ; the frame's first byte goes out from here, not through one more interrupt.
+  lds   r24, _SFR_MEM_ADDR(UCSR0B)
+  sbrc  r24, UDRIE0
+  rjmp  4f
+  lds   r25, _SFR_MEM_ADDR(UCSR0A)
+  sbrs  r25, UDRE0
+  rjmp  5f
+  lds   r30, fx_uart_tx_tail
+  ld    r25, Z+
+  sts   _SFR_MEM_ADDR(UDR0), r25
+  sts   fx_uart_tx_tail, r30
+5:
+  ori   r24, _BV(UDRIE0)
+  sts   _SFR_MEM_ADDR(UCSR0B), r24
+4:
+#else
+  subi  r30, lo8(fx_uart_tx)    ; the new head: Z, after the delimiter
+  sbci  r31, hi8(fx_uart_tx)
   sts   fx_uart_tx_head, r30
-#if FX_UART_TX_SIZE != 256
   sts   fx_uart_tx_head + 1, r31
-#endif
   lds   r24, _SFR_MEM_ADDR(UCSR0B)
   ori   r24, _BV(UDRIE0)
   sts   _SFR_MEM_ADDR(UCSR0B), r24
+#endif
   out   _SFR_IO_ADDR(SREG), r0
   ldi   r24, 1
 .Lret:
   pop   r29
   pop   r28
   ret
-.Lfull:
-  ldi   r24, 0
-  rjmp  .Lret
 .size fx_uart_frame, . - fx_uart_frame
