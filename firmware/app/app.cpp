@@ -72,12 +72,12 @@ void App::send_status(uint32_t now_us) {
   r.cpu_permille = elapsed ? static_cast<uint16_t>(busy_us_ * 1000UL / elapsed) : 0;
   r.fault = static_cast<uint8_t>(fault_);
   r.stack_free = hal::stack_free();
-  tm_.status(now_us, r);
   busy_us_ = 0;
   last_status_us_ = now_us;
   dropped_at_status_ = dropped_;
   recoveries_at_status_ = twi_.recoveries();
   reset_since_status_ = false;
+  tm_.status(now_us, r);
 }
 
 void App::send_config(uint32_t now_us) {

@@ -107,7 +107,16 @@ static_assert(__builtin_offsetof(Calibration, accel) == C_ACCEL_M &&
 void calibration_apply(const Calibration& c, const CalibrationCounts& k, int16_t accel[3],
                        int16_t gyro[3], int16_t mag[3]) {
 #if defined(__AVR__)
-  fx_avr_calibrate(&c, &k, accel, gyro);
+  // through the sample's assembly, which takes the counts big-endian (the app calls
+  // calibration_apply_body; this is for the tests, core/avr/calibration_avr.S)
+  uint8_t be[12];
+  for (uint8_t i = 0; i < 3; ++i) {
+    be[2 * i] = static_cast<uint8_t>(static_cast<uint16_t>(accel[i]) >> 8);
+    be[2 * i + 1] = static_cast<uint8_t>(accel[i]);
+    be[6 + 2 * i] = static_cast<uint8_t>(static_cast<uint16_t>(gyro[i]) >> 8);
+    be[7 + 2 * i] = static_cast<uint8_t>(gyro[i]);
+  }
+  fx_avr_calibrate_chip(&c, &k, be, be + 6, accel, gyro);
 #else
   int16_t v[3];
   for (uint8_t i = 0; i < 3; ++i) v[i] = sat16(static_cast<int32_t>(accel[i]) - k.accel_offset[i]);

@@ -1,11 +1,15 @@
-; AVR assembly of calibration_apply (core/calibration.cpp): the same integers, the C++ is
-; the definition (the host runs it; tests/test_twin.py compares the two bit for bit).
+; AVR assembly of calibration_apply and calibration_apply_body (core/calibration.cpp): the
+; same integers, the C++ is the definition (the host runs it; tests/test_twin.py compares
+; the two bit for bit).
 ;
 ;   v = sat16(accel - accel_offset);  accel = sat16((8192 + Ma v) >> 14)
 ;   gyro = sat16(gyro - gyro_bias - (has_gsens ? (32768 + Gs accel) >> 16 : 0))
 ;   v = sat16(mag - mag_offset);      mag = sat16((8192 + Mm v) >> 14)
 ;
-; About 800 cycles against 2,200 for the C++ (dot3 calls, 32-bit sat16 calls).
+; The sample's accelerometer and gyro (fx_avr_calibrate_body) take the MPU-9250's
+; big-endian counts and give body axes: ~550 cycles at 1 kHz on the Uno, where the C++
+; parse and remaps around the chip-axis assembly took ~775 (and the C++ of all of it
+; ~2,400).
 
 #include "core/avr/calibration_avr.h"
 #include "core/avr/fx_avr_macros.h"
@@ -76,100 +80,151 @@ cal_vec:
   ret
 .size cal_vec, .-cal_vec
 
-; gyro[i] = sat16(gyro[i] - gyro_bias[i] - g-sensitivity term): Y = &gyro[i], Z =
-; &gyro_bias[i] (both advanced by 2), X = row i of gsens_q16 (advanced by 6), the calibrated
-; accelerometer in r16-r21, has_gsens in r14. g in r26:r27:r24 (24 bit).
-.type gyro_row, @function
-gyro_row:
-  ld    r22, Z+
-  ld    r23, Z+
-  ldd   r26, Y+0
-  ldd   r27, Y+1
-  clr   r24
-  sbrc  r27, 7
-  com   r24
-  sub   r26, r22
-  sbc   r27, r23
-  sbc   r24, ZERO
+;   ld lo, hi = sat16(lo:hi - the int16 at Y+off). Clobbers r22, r23.
+.macro SUB_SAT_R lo, hi, off
+  ldd   r22, Y+\off
+  ldd   r23, Y+\off+1
+  sub   \lo, r22
+  sbc   \hi, r23
+  brvc  1f
+  ldi   \lo, 0xFF              ; overflow: the true sign is the opposite of N
+  ldi   \hi, 0x7F
+  brmi  1f
+  ldi   \lo, 0x00
+  ldi   \hi, 0x80
+1:
+.endm
+
+; void fx_avr_calibrate_body(const Calibration* c, const CalibrationCounts* k,
+;                            const uint8_t* accel_be, const uint8_t* gyro_be, int16_t accel[3],
+;                            int16_t gyro[3]): calibration_apply_body. T set: body axes.
+; fx_avr_calibrate_chip: the same steps in chip axes (T clear), calibration_apply's.
+.global fx_avr_calibrate_body
+.type fx_avr_calibrate_body, @function
+fx_avr_calibrate_body:
+  set
+  rjmp  1f
+.global fx_avr_calibrate_chip
+fx_avr_calibrate_chip:
+  clt
+1:
+  PUSH_ALL
+  movw  r28, r22                ; Y = k
+  movw  r10, r16                ; accel
+  movw  r12, r14                ; gyro
+  clr   ZERO
+  movw  r30, r18                ; Z = gyro_be (kept through the accelerometer)
+  movw  r26, r20                ; X = accel_be
+  ld    r17, X+                 ; v = accel - accel_offset, saturated
+  ld    r16, X+
+  ld    r19, X+
+  ld    r18, X+
+  ld    r21, X+
+  ld    r20, X+
+  SUB_SAT_R r16, r17, K_AOFF
+  SUB_SAT_R r18, r19, K_AOFF+2
+  SUB_SAT_R r20, r21, K_AOFF+4
+  movw  r26, r24
+  adiw  r26, C_ACCEL_M          ; X = Ma
+  rcall q14_row
+  movw  r6, r24
+  rcall q14_row
+  movw  r8, r24
+  rcall q14_row
+  movw  r20, r24                ; the calibrated accelerometer (chip axes), for Gs
+  movw  r18, r8
+  movw  r16, r6
+  movw  r26, r10                ; X = accel
+  st    X+, r16
+  st    X+, r17
+  movw  r24, r18
+  rcall .Lput_axis
+  movw  r24, r20
+  rcall .Lput_axis
+  ; the gyro: its counts into r2:r3, r4:r5, r10:r11 (Z is then the g-sensitivity rows)
+  ld    r3, Z+
+  ld    r2, Z+
+  ld    r5, Z+
+  ld    r4, Z+
+  ld    r11, Z+
+  ld    r10, Z+
+  ldd   r14, Y+K_HAS_GSENS
+  movw  r30, r28
+  adiw  r30, K_GSENS
+  adiw  r28, K_GBIAS            ; Y = gyro_bias
+  movw  r26, r12                ; X = gyro
+  movw  r24, r2
+  rcall .Lgyro_axis
+  st    X+, r24
+  st    X+, r25
+  movw  r24, r4
+  rcall .Lgyro_axis
+  rcall .Lput_axis
+  movw  r24, r10
+  rcall .Lgyro_axis
+  rcall .Lput_axis
+  clr   r1
+  POP_ALL
+  ret
+
+; r24:r25 at X (advanced by 2), negated first in body axes (T; core/axes.h's axes_neg:
+; -32768 gives 32767)
+.Lput_axis:
+  brtc  1f
+  com   r25
+  neg   r24
+  sbci  r25, 0xFF               ; V: it was -32768
+  brvc  1f
+  ldi   r24, 0xFF
+  ldi   r25, 0x7F
+1:
+  st    X+, r24
+  st    X+, r25
+  ret
+
+; r24:r25 = sat16(r24:r25 - the bias at Y - (has_gsens, r14 ? the g-sensitivity term of
+; the row at Z : 0)); Y advanced by 2, Z by 6 (with has_gsens). The accelerometer in
+; r16-r21; g in r12:r24:r25 (24 bit). Clobbers r6-r9, r22, r23.
+.Lgyro_axis:
+  ld    r22, Y+
+  ld    r23, Y+
+  clr   r12
+  sbrc  r25, 7
+  com   r12
+  sub   r24, r22
+  sbc   r25, r23
+  sbc   r12, ZERO
   sbrc  r23, 7
-  inc   r24                     ; - bias, sign-extended
+  inc   r12                     ; - bias, sign-extended
   tst   r14
   brne  3f
   rjmp  1f                      ; (no g-sensitivity)
 3:
-  movw  r2, r26                 ; (X is needed for the row)
-  movw  r26, r12
-  DOT3_AT X, r6, r7, r8, r9
-  movw  r12, r26
-  movw  r26, r2
-  ldi   r25, 0x80               ; hi16(32768 + Gs accel) = r9:r8
-  add   r7, r25
+  DOT3_AT Z, r6, r7, r8, r9
+  ldi   r22, 0x80               ; hi16(32768 + Gs accel) = r9:r8
+  add   r7, r22
   adc   r8, ZERO
   adc   r9, ZERO
-  sub   r26, r8
-  sbc   r27, r9
-  sbc   r24, ZERO
+  sub   r24, r8
+  sbc   r25, r9
+  sbc   r12, ZERO
   sbrc  r9, 7
-  inc   r24
+  inc   r12
 1:
-  mov   r25, r27                ; sat16: fits when r24 is the sign extension of r27
-  lsl   r25
-  sbc   r25, r25
-  cp    r25, r24
+  mov   r22, r25                ; sat16: fits when r12 is the sign extension of r25
+  lsl   r22
+  sbc   r22, r22
+  cp    r22, r12
   breq  2f
-  ldi   r26, 0xFF
-  ldi   r27, 0x7F
-  sbrs  r24, 7
-  rjmp  2f
-  ldi   r26, 0x00
-  ldi   r27, 0x80
+  ldi   r24, 0xFF
+  ldi   r25, 0x7F
+  sbrs  r12, 7
+  ret
+  ldi   r24, 0x00
+  ldi   r25, 0x80
 2:
-  st    Y+, r26
-  st    Y+, r27
   ret
-.size gyro_row, .-gyro_row
-
-; void fx_avr_calibrate(const Calibration* c, const CalibrationCounts* k, int16_t accel[3],
-;                       int16_t gyro[3]): calibration_apply but for the field
-;                       (fx_avr_calibrate_field)
-.global fx_avr_calibrate
-.type fx_avr_calibrate, @function
-fx_avr_calibrate:
-  PUSH_ALL
-  clr   ZERO
-  movw  r6, r24                 ; c
-  movw  r8, r22                 ; k
-  movw  r10, r20                ; accel
-  movw  r12, r18                ; gyro
-  ; the accelerometer
-  movw  r28, r10
-  movw  r30, r8
-  adiw  r30, K_AOFF
-  movw  r26, r6
-  adiw  r26, C_ACCEL_M
-  rcall cal_vec
-  ; the gyro, with the calibrated accelerometer
-  movw  r28, r10
-  ld    r16, Y+
-  ld    r17, Y+
-  ld    r18, Y+
-  ld    r19, Y+
-  ld    r20, Y+
-  ld    r21, Y+
-  movw  r28, r12                ; Y = gyro
-  movw  r30, r8                 ; Z = k
-  ldd   r14, Z+K_HAS_GSENS
-  movw  r12, r30
-  ldi   r24, K_GSENS
-  add   r12, r24
-  adc   r13, ZERO               ; the gsens rows (r12:r13, X in turn)
-  rcall gyro_row
-  rcall gyro_row
-  rcall gyro_row
-  clr   r1
-  POP_ALL
-  ret
-.size fx_avr_calibrate, .-fx_avr_calibrate
+.size fx_avr_calibrate_body, .-fx_avr_calibrate_body
 
 ; void fx_avr_calibrate_field(const Calibration* c, const CalibrationCounts* k,
 ;                             int16_t mag[3]): calibration_apply_field
@@ -188,68 +243,3 @@ fx_avr_calibrate_field:
   POP_ALL
   ret
 .size fx_avr_calibrate_field, .-fx_avr_calibrate_field
-
-; void fx_avr_calibrate_body(const Calibration* c, const CalibrationCounts* k,
-;                            const uint8_t* accel_be, const uint8_t* gyro_be, int16_t accel[3],
-;                            int16_t gyro[3]): calibration_apply_body, the MPU-9250's
-; big-endian counts copied little-endian into accel and gyro, calibrated there by
-; fx_avr_calibrate, then in body axes (core/axes.h: y and z negated, -32768 to 32767). ~70
-; cycles around fx_avr_calibrate, where the C++ parse, copy and remaps took ~240.
-.global fx_avr_calibrate_body
-.type fx_avr_calibrate_body, @function
-fx_avr_calibrate_body:
-  push  r14
-  push  r15
-  push  r16
-  push  r17
-  movw  r26, r20
-  movw  r30, r16
-  rcall .Lswap3                 ; accel_be -> accel
-  movw  r26, r18
-  movw  r30, r14
-  rcall .Lswap3                 ; gyro_be -> gyro
-  movw  r20, r16
-  movw  r18, r14
-  rcall fx_avr_calibrate        ; (r14-r17 kept)
-  movw  r30, r16
-  rcall .Lneg_yz
-  movw  r30, r14
-  rcall .Lneg_yz
-  pop   r17
-  pop   r16
-  pop   r15
-  pop   r14
-  ret
-
-.Lswap3:                        ; three big-endian int16 at X to little-endian at Z
-  ld    r0, X+
-  std   Z+1, r0
-  ld    r0, X+
-  st    Z, r0
-  ld    r0, X+
-  std   Z+3, r0
-  ld    r0, X+
-  std   Z+2, r0
-  ld    r0, X+
-  std   Z+5, r0
-  ld    r0, X+
-  std   Z+4, r0
-  ret
-
-.Lneg_yz:                       ; v[1] and v[2] of the vector at Z negated (axes_neg)
-  adiw  r30, 2
-  rcall 1f                      ; v[1], then on into v[2]
-1:
-  ld    r22, Z
-  ldd   r23, Z+1
-  com   r23
-  neg   r22
-  sbci  r23, 0xFF               ; V: the value was -32768
-  brvc  2f
-  ldi   r22, 0xFF
-  ldi   r23, 0x7F
-2:
-  st    Z+, r22
-  st    Z+, r23
-  ret
-.size fx_avr_calibrate_body, .-fx_avr_calibrate_body

@@ -18,10 +18,12 @@ namespace fx {
 struct Calibration;
 struct CalibrationCounts;
 }
-extern "C" void fx_avr_calibrate(const fx::Calibration* c, const fx::CalibrationCounts* k,
-                                 int16_t* accel, int16_t* gyro);
-// calibration_apply_body: the counts big-endian in, body axes out.
+// calibration_apply_body: the counts big-endian in, body axes out; _chip: chip axes out (the
+// accelerometer's and gyro's part of calibration_apply).
 extern "C" void fx_avr_calibrate_body(const fx::Calibration* c, const fx::CalibrationCounts* k,
+                                      const uint8_t* accel_be, const uint8_t* gyro_be,
+                                      int16_t* accel, int16_t* gyro);
+extern "C" void fx_avr_calibrate_chip(const fx::Calibration* c, const fx::CalibrationCounts* k,
                                       const uint8_t* accel_be, const uint8_t* gyro_be,
                                       int16_t* accel, int16_t* gyro);
 extern "C" void fx_avr_calibrate_field(const fx::Calibration* c, const fx::CalibrationCounts* k,
