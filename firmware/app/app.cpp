@@ -194,7 +194,7 @@ void App::on_sample(const hal::Twi::Prefetch& pf) {
 void App::handle_sample(const hal::Twi::Prefetch& pf) {
   const uint32_t t_us = pf.drdy_t_us;
   Mpu9250Sample s;  // the counts as read, for RAW frames and text lines
-  ImuRaw in;        // the filter's input
+  ImuRaw& in = in_;
   BusResult r = pf.result;
   if (r == BusResult::kOk) {
     // Chip-axis counts -> calibrated -> body axes (docs/frames.md), straight from the bytes
@@ -314,21 +314,22 @@ void App::apply_filter_settings() {
   field_cached_ = false;
 }
 
-// in's accelerometer and gyro (handle_sample) with the field, then one filter update.
+// in's accelerometer and gyro (handle_sample) with the field (kept in in_ from one sample to
+// the next: it changes one sample in ten at 1 kHz), then one filter update.
 void App::fuse(uint32_t t_us, ImuRaw& in, const Mpu9250Sample& s, bool raw_due) {
   if (!field_cached_) {  // a new field (at 1 kHz, one sample in ten), ASA or calibration
     const Vec3i16 ak = {mag_.field[0], mag_.field[1], mag_.field[2]};
     const Vec3i16 mc = ak8963_to_chip(ak8963_adjust(ak, ak_.asa()));
-    field_body_[0] = mc.x;
-    field_body_[1] = mc.y;
-    field_body_[2] = mc.z;
-    calibration_apply_field(settings_.cal, cal_counts_, field_body_);
-    const Vec3i16 b = chip_to_body(Vec3i16{field_body_[0], field_body_[1], field_body_[2]});
-    field_body_[1] = b.y;
-    field_body_[2] = b.z;
+    int16_t* const m = in.mag;
+    m[0] = mc.x;
+    m[1] = mc.y;
+    m[2] = mc.z;
+    calibration_apply_field(settings_.cal, cal_counts_, m);
+    const Vec3i16 b = chip_to_body(Vec3i16{m[0], m[1], m[2]});
+    m[1] = b.y;
+    m[2] = b.z;
     field_cached_ = true;
   }
-  for (uint8_t i = 0; i < 3; ++i) in.mag[i] = field_body_[i];
   in.mag_valid = settings_.mode_9dof && mag_ok_ && !(mag_flags_ & (kMagHofl | kMagAbsent));
   const uint32_t dt_us = fused_once_ ? t_us - last_fused_us_ : 0;
   last_fused_us_ = t_us;
@@ -472,18 +473,23 @@ void App::run() {
   send_status(now);
   start_sensors(now);
 
+  uint32_t wake_us = hal::micros();
   for (;;) {
-    const uint32_t wake_us = hal::micros();
     hal::Twi::Prefetch pf;
-    if (state_ == State::kRunning && twi_.collect(&pf)) {
+    const bool sampled = state_ == State::kRunning && twi_.collect(&pf);
+    if (sampled) {
       // data-ready interrupts whose sample was never read (both buffers were full)
-      if (drdy_counted_) dropped_ += pf.drdy_count - handled_drdy_ - 1;
+      const uint32_t next = handled_drdy_ + 1;
+      if (drdy_counted_ && pf.drdy_count != next) dropped_ += pf.drdy_count - next;
       drdy_counted_ = true;
       handled_drdy_ = pf.drdy_count;
       on_sample(pf);
     }
     now = hal::micros();
-    if (state_ == State::kRunning && now - last_sample_us_ > drdy_timeout_us_) on_drdy_timeout(now);
+    // (just after a sample the data-ready timeout, five periods at least, cannot be due)
+    if (!sampled && state_ == State::kRunning && now - last_sample_us_ > drdy_timeout_us_) {
+      on_drdy_timeout(now);
+    }
     if (state_ == State::kMpuFailed && now - last_retry_us_ >= kRetryPeriodUs) start_sensors(now);
     if (state_ == State::kRunning && !mag_ok_ && now - last_mag_retry_us_ >= kMagRetryPeriodUs) {
       start_mag(now);
@@ -508,7 +514,7 @@ void App::run() {
     // timestamp back). poll_commands() has read every received byte unless its line waits
     // for room, which the second condition watches (only this loop sets line_pending_).
     //
-    // SE stays set (this is the firmware's only SLEEP). sei's next instruction, SLEEP, runs
+    // SE stays set (hal/avr/twi.cpp's bus waits sleep too). sei's next instruction, SLEEP, runs
     // before any pending interrupt, which then wakes the CPU at once. The instruction after
     // SLEEP must not be cli: simavr does not sleep while an interrupt is pending, and with
     // "sei; sleep; cli" it never services it (the emulated board spins awake;
@@ -536,6 +542,7 @@ void App::run() {
           : "memory");
     }
     hal::g_wake = 0;
+    wake_us = hal::clock_us_irq_off();  // (interrupts are off: no SREG saved around it)
     sei();
   }
 }

@@ -61,7 +61,7 @@ class App {
   uint8_t raw_count_;
   uint8_t att_count_;
   bool fused_once_;
-  bool field_cached_;  // field_body_ is the calibrated mag_ (false: recompute it)
+  bool field_cached_;  // in_.mag is the calibrated mag_ (false: recompute it)
   bool drdy_counted_;  // handled_drdy_ holds a sample read since the reads were armed
   bool settings_from_eeprom_;
   uint8_t line_len_;
@@ -88,7 +88,8 @@ class App {
   Settings settings_;
   Mpu9250Config mpu_config_;
   Ak8963Sample mag_;
-  int16_t field_body_[3];  // mag_ adjusted (ASA), calibrated, in body axes
+  // The filter's input; its field is mag_ adjusted (ASA), calibrated, in body axes
+  ImuRaw in_;
   CalibrationCounts cal_counts_;
   hal::Twi twi_;
   Mpu9250 mpu_;

@@ -12,6 +12,9 @@ void clock_init();
 // data-ready interrupt stamps samples with too.
 extern "C" uint32_t fx_micros();
 inline uint32_t micros() { return fx_micros(); }
+// micros() with interrupts already off (clock_us.S).
+extern "C" uint32_t fx_clock_us();
+inline uint32_t clock_us_irq_off() { return fx_clock_us(); }
 // The main loop's wake flag: set (by the interrupts, and by main-loop code that leaves work
 // for the next iteration) when the loop has something to do: a bus transfer to collect or
 // start (twi.cpp), a received byte (uart.cpp), a Timer1 overflow (one every 32.768 ms: its

@@ -162,6 +162,13 @@ inline void finish(fx::BusResult r, bool stop) {
 extern "C" bool fx_twi_start_slot(uint8_t i);
 #define start_slot fx_twi_start_slot
 
+// (interrupts off) Sleeps until the next interrupt, which any of a transfer's bytes is;
+// interrupts on after. A waiting loop's check then runs once a byte instead of spinning
+// (~3,000 cycles of a register check at 1 kHz). On a stuck bus the data-ready interrupt or
+// the timer's overflow (at most 32.8 ms away) wakes it for the budget check, as they wake
+// the main loop. (The instruction after SLEEP is no cli: app.cpp's main loop tells why.)
+inline void nap() { __asm__ __volatile__("sei\n\tsleep\n\tnop" ::: "memory"); }
+
 // Waits up to 200 us for the previous transfer's STOP to leave the wire; false when it is
 // stuck.
 bool stop_sent() {
@@ -256,11 +263,14 @@ BusResult Twi::transfer(uint8_t addr7, const uint8_t* tx, uint8_t ntx, uint8_t* 
   start(addr7, tx, ntx, rx, nrx);
   BusResult r;
   for (;;) {
+    cli();
     if (g_xfer.done) {
+      sei();
       r = g_xfer.result;
       if (r != BusResult::kOk) ++errors_;
       break;
     }
+    nap();
     if (static_cast<uint16_t>(ticks() - t0) > budget) {
       ++errors_;
       recover();
@@ -292,7 +302,7 @@ void Twi::off_wire() {
   for (;;) {
     cli();
     if (g_pf.run == kNone) return;
-    sei();
+    nap();
     if (overdue()) abort_prefetch();
   }
 }
@@ -342,7 +352,10 @@ void Twi::disarm() {
 
 bool Twi::collect(Prefetch* out) {
   cli();
-  if (!g_blocking && g_pf.run == kNone) start_pending();  // its kick found a STOP on the wire
+  if (!g_blocking && g_pf.run == kNone &&
+      (g_pf.slot[0].state == kPending || g_pf.slot[1].state == kPending)) {
+    start_pending();  // its kick found a STOP on the wire
+  }
   sei();
   if (overdue()) abort_prefetch();
   const Slot& s = g_pf.slot[g_pf.take];

@@ -84,6 +84,11 @@ bool uart_write(const uint8_t* data, uint16_t n) {
   if (uart_tx_free() < n) return false;
   if (n == 0) return true;  // (the interrupt is on only while the ring holds bytes)
   const TxIndex head = g_tx_head;
+#if defined(FX_UART_TX_AT)
+  // One page: the byte index wraps by itself.
+  uint8_t i = head;
+  for (const uint8_t* const end = data + n; data != end;) g_tx[i++] = *data++;
+#else
   // Up to the end of the ring, then from its start: pointer copies, no mask per byte.
   uint16_t first = static_cast<uint16_t>(kUartTxBuffer - head);
   if (first > n) first = n;
@@ -92,6 +97,7 @@ bool uart_write(const uint8_t* data, uint16_t n) {
   while (data != split) *out++ = *data++;
   out = g_tx;
   for (const uint8_t* const end = data + (n - first); data != end;) *out++ = *data++;
+#endif
   const uint8_t sreg = SREG;
   cli();
   g_tx_head = static_cast<TxIndex>((head + n) & kTxMask);
