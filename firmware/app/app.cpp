@@ -432,8 +432,10 @@ void App::poll_commands() {
       line_overflow_ = false;
       line_broken_ = false;
     }
+    if (!hal::uart_rx_available()) return;  // (as a rule: nothing received)
     // Bytes lost to a full receive buffer break the line they fell in: it must not run as
-    // some other, shorter command.
+    // some other, shorter command. (A buffer that overflowed holds bytes: the check above
+    // lets it through.)
     const uint16_t overflows = hal::uart_rx_overflows();
     if (overflows != rx_overflows_seen_) {
       rx_overflows_seen_ = overflows;
@@ -462,7 +464,7 @@ void App::run() {
   twi_.init(kTwiHz);
   hal::drdy_init();
   set_sleep_mode(SLEEP_MODE_IDLE);
-  sleep_enable();  // for good: the main loop's SLEEP is the only one (below)
+  sleep_enable();  // for good: the main loop sleeps (below), and so do the bus waits (twi.cpp)
   sei();
 
   uint32_t now = hal::micros();
@@ -479,8 +481,10 @@ void App::run() {
     const bool sampled = state_ == State::kRunning && twi_.collect(&pf);
     if (sampled) {
       // data-ready interrupts whose sample was never read (both buffers were full)
-      const uint32_t next = handled_drdy_ + 1;
-      if (drdy_counted_ && pf.drdy_count != next) dropped_ += pf.drdy_count - next;
+      const uint16_t next = static_cast<uint16_t>(handled_drdy_ + 1);
+      if (drdy_counted_ && pf.drdy_count != next) {
+        dropped_ += static_cast<uint16_t>(pf.drdy_count - next);  // (the counts are modulo 2^16)
+      }
       drdy_counted_ = true;
       handled_drdy_ = pf.drdy_count;
       on_sample(pf);

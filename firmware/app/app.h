@@ -74,7 +74,7 @@ class App {
   uint16_t rx_overflows_seen_;
   uint16_t recoveries_at_status_;  // sticky since the previous STATUS
 
-  uint32_t handled_drdy_;
+  uint16_t handled_drdy_;  // (the data-ready count is 16-bit: hal/avr/drdy.cpp)
   uint32_t last_sample_us_;
   uint32_t last_status_us_;
   uint32_t last_retry_us_;

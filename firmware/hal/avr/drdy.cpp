@@ -7,7 +7,10 @@
 // FX_DRDY_VECT is hal/avr/drdy_isr.S: it counts, stamps the time and starts the sample's
 // read when the prefetch is armed (twi.h).
 extern "C" {
-volatile uint32_t fx_drdy_n = 0;  // data-ready interrupts since boot
+// Data-ready interrupts since boot, modulo 2^16: its users count the ones between two
+// samples (at most five periods apart before the data-ready timeout), so 16 bits keep the
+// interrupt's count and store short.
+volatile uint16_t fx_drdy_n = 0;
 }
 
 namespace fx {
@@ -15,10 +18,10 @@ namespace hal {
 
 void drdy_init() { FX_DRDY_SETUP(); }
 
-uint32_t drdy_count() {
+uint16_t drdy_count() {
   const uint8_t sreg = SREG;
   cli();
-  const uint32_t n = fx_drdy_n;
+  const uint16_t n = fx_drdy_n;
   SREG = sreg;
   return n;
 }

@@ -51,16 +51,10 @@ FX_DRDY_VECT:
   push  r31
   lds   r24, fx_drdy_n          ; ++count (subtracting -1: r1 may not be 0 here)
   lds   r25, fx_drdy_n + 1
-  lds   r26, fx_drdy_n + 2
-  lds   r27, fx_drdy_n + 3
   subi  r24, 0xFF
   sbci  r25, 0xFF
-  sbci  r26, 0xFF
-  sbci  r27, 0xFF
   sts   fx_drdy_n, r24
   sts   fx_drdy_n + 1, r25
-  sts   fx_drdy_n + 2, r26
-  sts   fx_drdy_n + 3, r27
   ldi   r28, lo8(fx_twi_pf)     ; Y: the prefetch
   ldi   r29, hi8(fx_twi_pf)
   ldd   r30, Y + PF_ARMED
@@ -102,8 +96,6 @@ FX_DRDY_VECT:
   brne  .Lout
   std   Z + S_DRDY_COUNT, r24
   std   Z + S_DRDY_COUNT + 1, r25
-  std   Z + S_DRDY_COUNT + 2, r26
-  std   Z + S_DRDY_COUNT + 3, r27
   call  fx_clock_us             ; the time (clock_us.S; interrupts are off)
   std   Z + S_DRDY_T, r22
   std   Z + S_DRDY_T + 1, r23

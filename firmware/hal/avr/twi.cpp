@@ -48,7 +48,7 @@ struct Slot {
   volatile fx::BusResult result;
   volatile fx::BusResult result_2;
   bool second;                // the second burst is read with this one
-  uint32_t drdy_count;
+  uint16_t drdy_count;
   uint32_t drdy_t_us;
   uint8_t bytes[fx::hal::Twi::kPrefetchMax];
   uint8_t bytes_2[fx::hal::Twi::kSecondMax];

@@ -41,7 +41,7 @@ class Twi final : public Bus {
   // False while none has ended.
   struct Prefetch {
     BusResult result;
-    uint32_t drdy_count;
+    uint16_t drdy_count;  // (drdy.h: modulo 2^16)
     uint32_t drdy_t_us;
     const uint8_t* bytes;
     bool second;               // the second burst was read (or tried) with it

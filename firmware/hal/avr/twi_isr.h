@@ -30,14 +30,14 @@
 #define PF_BUDGET 16     // uint16_t
 #define PF_KICK 18       // uint8_t: the slot the next data-ready uses
 #define PF_SLOT 20       // Slot slot[2]
-#define PF_SLOT_SIZE 34
+#define PF_SLOT_SIZE 32
 #define S_STATE 0        // volatile uint8_t: kFree 0, kPending, kRunning, kEnded
 #define S_RESULT 1       // volatile fx::BusResult
 #define S_RESULT_2 2     // volatile fx::BusResult
 #define S_SECOND 3       // bool
-#define S_DRDY_COUNT 4   // uint32_t
-#define S_DRDY_T 8       // uint32_t
-#define S_BYTES 12       // uint8_t[14]
+#define S_DRDY_COUNT 4   // uint16_t
+#define S_DRDY_T 6       // uint32_t
+#define S_BYTES 10       // uint8_t[14]
 #define S_PENDING 1
 #define S_RUNNING 2
 #define S_ENDED 3

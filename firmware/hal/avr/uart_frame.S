@@ -111,10 +111,7 @@ fx_uart_frame:
   eor   HI, LO                  ; hi'
   mov   LO, T                   ; lo'
   tst   B
-  brne  3f
-  st    Y, CODE                 ; a zero: its slot takes the next code
-  movw  r28, r30
-  ldi   CODE, 0
+  breq  .Lzero                  ; (out of line: the usual byte falls through)
 3:
   PUT
   inc   CODE
@@ -133,6 +130,11 @@ fx_uart_frame:
   ldi   N, 3
   inc   PHASE
   rjmp  .Lbyte
+.Lzero:
+  st    Y, CODE                 ; a zero: its slot takes the next code
+  movw  r28, r30
+  ldi   CODE, 0
+  rjmp  3b
 .Lfull:
   ldi   r24, 0
   rjmp  .Lret
