@@ -9,8 +9,8 @@
 ;     to start it.
 ; The steps that start a slot are fx_twi_start_slot, below, which twi.cpp calls too for a
 ; pending slot. Ten registers saved (avr-gcc's ISR saved 19 around its calls of micros(),
-; start_slot(), ticks() and start()): at 1 kHz on the Uno ~237 cycles a sample, the
-; interrupt 155 and the start 82, where they took ~338.
+; start_slot(), ticks() and start()): at 1 kHz on the Uno ~245 cycles a sample, the
+; interrupt ~150 with its clock read and the start ~95, where they took ~338.
 
 #include <avr/io.h>
 #include "hal/avr/board.h"
