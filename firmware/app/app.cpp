@@ -192,15 +192,19 @@ void App::on_sample(const hal::Twi::Prefetch& pf) {
 }
 
 void App::handle_sample(const hal::Twi::Prefetch& pf) {
+  // What the read brought, taken before release() hands its buffer to the next kick.
   const uint32_t t_us = pf.drdy_t_us;
+  const BusResult r = pf.result;
+  const bool second = pf.second;
+  const BusResult r2 = pf.second_result();
   Mpu9250Sample s;  // the counts as read, for RAW frames and text lines
   ImuRaw& in = in_;
-  BusResult r = pf.result;
   if (r == BusResult::kOk) {
     // Chip-axis counts -> calibrated -> body axes (docs/frames.md), straight from the bytes
     if (settings_.raw_on) Mpu9250::parse_sample(pf.bytes, &s);
     calibration_apply_body(settings_.cal, cal_counts_, pf.bytes + mpu9250::kSampleAccelAt,
                            pf.bytes + mpu9250::kSampleGyroAt, in.accel, in.gyro);
+    if (second && r2 == BusResult::kOk) Ak8963::parse(pf.bytes_2, &mag_);
   }
   twi_.release();  // the next data-ready may read from here on
   if (r != BusResult::kOk) {
@@ -210,9 +214,8 @@ void App::handle_sample(const hal::Twi::Prefetch& pf) {
   }
   // The field comes with the sample read after its request: every mag_every_-th sample
   // (the AK8963 runs at 100 Hz), through the same background transaction (twi.h).
-  if (pf.second) {
-    if (pf.second_result == BusResult::kOk) {
-      Ak8963::parse(pf.second_bytes, &mag_);
+  if (second) {
+    if (r2 == BusResult::kOk) {  // (mag_ parsed above)
       field_cached_ = false;
       mag_flags_ = 0;
       if (mag_.st1 & ak8963::kDrdy) mag_flags_ |= kMagNew;
@@ -221,12 +224,12 @@ void App::handle_sample(const hal::Twi::Prefetch& pf) {
     } else {
       mag_flags_ = kMagAbsent;
       const uint32_t now = hal::micros();
-      if (pf.second_result == BusResult::kNackAddress) {
+      if (r2 == BusResult::kNackAddress) {
         mag_ok_ = false;  // 6-DOF from here; run() retries start_mag() every five seconds
         last_mag_retry_us_ = now;
         report(Fault::kAkNack, now, kAkName, kStoppedAnswering);
       } else {
-        on_bus_error(pf.second_result, now);
+        on_bus_error(r2, now);
       }
     }
   } else if (!mag_ok_) {
@@ -477,17 +480,17 @@ void App::run() {
 
   uint32_t wake_us = hal::micros();
   for (;;) {
-    hal::Twi::Prefetch pf;
-    const bool sampled = state_ == State::kRunning && twi_.collect(&pf);
+    const hal::Twi::Prefetch* const pf = state_ == State::kRunning ? twi_.collect() : nullptr;
+    const bool sampled = pf != nullptr;
     if (sampled) {
       // data-ready interrupts whose sample was never read (both buffers were full)
       const uint16_t next = static_cast<uint16_t>(handled_drdy_ + 1);
-      if (drdy_counted_ && pf.drdy_count != next) {
-        dropped_ += static_cast<uint16_t>(pf.drdy_count - next);  // (the counts are modulo 2^16)
+      if (drdy_counted_ && pf->drdy_count != next) {
+        dropped_ += static_cast<uint16_t>(pf->drdy_count - next);  // (the counts are modulo 2^16)
       }
       drdy_counted_ = true;
-      handled_drdy_ = pf.drdy_count;
-      on_sample(pf);
+      handled_drdy_ = pf->drdy_count;
+      on_sample(*pf);
     }
     now = hal::micros();
     // (just after a sample the data-ready timeout, five periods at least, cannot be due)

@@ -43,15 +43,11 @@ static_assert(__builtin_offsetof(Transfer, sla) == TWI_X_SLA &&
 // kEnded (waiting for collect()). The data-ready ISR (drdy_isr.S) kicks it, hence C linkage
 // and the offsets asserted below.
 enum SlotState : uint8_t { kFree = 0, kPending, kRunning, kEnded };
+// (The ISRs write a slot's Prefetch before they set it kEnded; the main loop reads it only
+// after, until it frees it.)
 struct Slot {
   volatile uint8_t state;
-  volatile fx::BusResult result;
-  volatile fx::BusResult result_2;
-  bool second;                // the second burst is read with this one
-  uint16_t drdy_count;
-  uint32_t drdy_t_us;
-  uint8_t bytes[fx::hal::Twi::kPrefetchMax];
-  uint8_t bytes_2[fx::hal::Twi::kSecondMax];
+  fx::hal::Twi::Prefetch p;   // what collect() hands out
 };
 struct Prefetcher {
   volatile bool armed;
@@ -90,12 +86,12 @@ static_assert(__builtin_offsetof(Prefetcher, armed) == PF_ARMED &&
                   __builtin_offsetof(Prefetcher, slot) == PF_SLOT &&
                   sizeof(Slot) == PF_SLOT_SIZE &&
                   __builtin_offsetof(Slot, state) == S_STATE &&
-                  __builtin_offsetof(Slot, result) == S_RESULT &&
-                  __builtin_offsetof(Slot, result_2) == S_RESULT_2 &&
-                  __builtin_offsetof(Slot, second) == S_SECOND &&
-                  __builtin_offsetof(Slot, drdy_count) == S_DRDY_COUNT &&
-                  __builtin_offsetof(Slot, drdy_t_us) == S_DRDY_T &&
-                  __builtin_offsetof(Slot, bytes) == S_BYTES &&
+                  __builtin_offsetof(Slot, p.result) == S_RESULT &&
+                  __builtin_offsetof(Slot, p.result_2) == S_RESULT_2 &&
+                  __builtin_offsetof(Slot, p.second) == S_SECOND &&
+                  __builtin_offsetof(Slot, p.drdy_count) == S_DRDY_COUNT &&
+                  __builtin_offsetof(Slot, p.drdy_t_us) == S_DRDY_T &&
+                  __builtin_offsetof(Slot, p.bytes) == S_BYTES &&
                   __builtin_offsetof(Transfer, done) == TWI_X_DONE &&
                   __builtin_offsetof(Transfer, result) == TWI_X_RESULT &&
                   kPending == S_PENDING && kRunning == S_RUNNING && kEnded == S_ENDED &&
@@ -129,9 +125,9 @@ extern "C" void fx_twi_start(uint8_t addr7, const uint8_t* tx, uint8_t ntx, uint
 void slot_ended(fx::BusResult r) {
   Slot& s = g_pf.slot[g_pf.run];
   if (g_pf.in_second) {
-    s.result_2 = r;  // the first burst's bytes stand whatever this one did
+    s.p.result_2 = r;  // the first burst's bytes stand whatever this one did
   } else {
-    s.result = r;
+    s.p.result = r;
   }
   s.state = kEnded;
   g_pf.run = kNone;
@@ -141,11 +137,11 @@ void slot_ended(fx::BusResult r) {
 inline void finish(fx::BusResult r, bool stop) {
   if (g_pf.run != kNone) {
     Slot& s = g_pf.slot[g_pf.run];
-    if (r == fx::BusResult::kOk && s.second && !g_pf.in_second) {
+    if (r == fx::BusResult::kOk && s.p.second && !g_pf.in_second) {
       // The second burst through a repeated START: no STOP between, one transaction.
-      s.result = r;
+      s.p.result = r;
       g_pf.in_second = true;
-      start(g_pf.sla7_2, &g_pf.reg_2, 1, s.bytes_2, g_pf.n_2);
+      start(g_pf.sla7_2, &g_pf.reg_2, 1, s.p.bytes_2, g_pf.n_2);
       return;
     }
     slot_ended(r);
@@ -291,7 +287,7 @@ void Twi::start_pending() {
   const uint8_t i = pending_slot();
   if (i == kNone) return;
   if (stop_sent() && start_slot(i)) return;
-  g_pf.slot[i].result = BusResult::kTimeout;  // the STOP is stuck
+  g_pf.slot[i].p.result = BusResult::kTimeout;  // the STOP is stuck
   g_pf.slot[i].state = kEnded;
   main_due();
 }
@@ -350,7 +346,7 @@ void Twi::disarm() {
   sei();
 }
 
-bool Twi::collect(Prefetch* out) {
+const Twi::Prefetch* Twi::collect() {
   cli();
   if (!g_blocking && g_pf.run == kNone &&
       (g_pf.slot[0].state == kPending || g_pf.slot[1].state == kPending)) {
@@ -359,18 +355,10 @@ bool Twi::collect(Prefetch* out) {
   sei();
   if (overdue()) abort_prefetch();
   const Slot& s = g_pf.slot[g_pf.take];
-  if (s.state != kEnded) return false;
-  out->result = s.result;
-  out->drdy_count = s.drdy_count;
-  out->drdy_t_us = s.drdy_t_us;
-  out->bytes = s.bytes;
-  out->second = s.second;
-  out->second_result = out->result == BusResult::kOk ? s.result_2 : out->result;
-  out->second_bytes = s.bytes_2;
-  if (out->result != BusResult::kOk || (out->second && out->second_result != BusResult::kOk)) {
-    ++errors_;
-  }
-  return true;
+  if (s.state != kEnded) return nullptr;
+  const Prefetch& p = s.p;
+  if (p.result != BusResult::kOk || (p.second && p.result_2 != BusResult::kOk)) ++errors_;
+  return &p;
 }
 
 void Twi::release() {

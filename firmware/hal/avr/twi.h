@@ -36,19 +36,20 @@ class Twi final : public Bus {
   void chain_next();
   void disarm();
   // A prefetch that has ended (kOk, or how it failed, kTimeout when it outlived its budget:
-  // the bus was then recovered): true, with the bytes, the data-ready count and time that
-  // started it. The bytes stay valid until release(), which lets the next kick read.
-  // False while none has ended.
+  // the bus was then recovered), with the bytes, the data-ready count and time that started
+  // it: its buffer itself (twi.cpp's slot), read in place, valid until release(), which
+  // lets the next kick read into it. Null while none has ended.
   struct Prefetch {
     BusResult result;
+    BusResult result_2;   // the second burst's (see second_result())
+    bool second;          // the second burst was read (or tried) with it
     uint16_t drdy_count;  // (drdy.h: modulo 2^16)
     uint32_t drdy_t_us;
-    const uint8_t* bytes;
-    bool second;               // the second burst was read (or tried) with it
-    BusResult second_result;
-    const uint8_t* second_bytes;
+    uint8_t bytes[kPrefetchMax];
+    uint8_t bytes_2[kSecondMax];
+    BusResult second_result() const { return result == BusResult::kOk ? result_2 : result; }
   };
-  bool collect(Prefetch* out);
+  const Prefetch* collect();
   void release();
   // The interrupts wake the main loop (clock.h, wake_main) when a read has ended and waits
   // for collect(), a kick needs the main loop to start its read, or a read was still on
