@@ -72,12 +72,12 @@ void App::send_status(uint32_t now_us) {
   r.cpu_permille = elapsed ? static_cast<uint16_t>(busy_us_ * 1000UL / elapsed) : 0;
   r.fault = static_cast<uint8_t>(fault_);
   r.stack_free = hal::stack_free();
-  tm_.status(now_us, r);
   busy_us_ = 0;
   last_status_us_ = now_us;
   dropped_at_status_ = dropped_;
   recoveries_at_status_ = twi_.recoveries();
   reset_since_status_ = false;
+  tm_.status(now_us, r);
 }
 
 void App::send_config(uint32_t now_us) {
@@ -192,10 +192,20 @@ void App::on_sample(const hal::Twi::Prefetch& pf) {
 }
 
 void App::handle_sample(const hal::Twi::Prefetch& pf) {
+  // What the read brought, taken before release() hands its buffer to the next kick.
   const uint32_t t_us = pf.drdy_t_us;
-  Mpu9250Sample s;
-  BusResult r = pf.result;
-  if (r == BusResult::kOk) Mpu9250::parse_sample(pf.bytes, &s);
+  const BusResult r = pf.result;
+  const bool second = pf.second;
+  const BusResult r2 = pf.second_result();
+  Mpu9250Sample s;  // the counts as read, for RAW frames and text lines
+  ImuRaw& in = in_;
+  if (r == BusResult::kOk) {
+    // Chip-axis counts -> calibrated -> body axes (docs/frames.md), straight from the bytes
+    if (settings_.raw_on) Mpu9250::parse_sample(pf.bytes, &s);
+    calibration_apply_body(settings_.cal, cal_counts_, pf.bytes + mpu9250::kSampleAccelAt,
+                           pf.bytes + mpu9250::kSampleGyroAt, in.accel, in.gyro);
+    if (second && r2 == BusResult::kOk) Ak8963::parse(pf.bytes_2, &mag_);
+  }
   twi_.release();  // the next data-ready may read from here on
   if (r != BusResult::kOk) {
     ++dropped_;
@@ -204,9 +214,8 @@ void App::handle_sample(const hal::Twi::Prefetch& pf) {
   }
   // The field comes with the sample read after its request: every mag_every_-th sample
   // (the AK8963 runs at 100 Hz), through the same background transaction (twi.h).
-  if (pf.second) {
-    if (pf.second_result == BusResult::kOk) {
-      Ak8963::parse(pf.second_bytes, &mag_);
+  if (second) {
+    if (r2 == BusResult::kOk) {  // (mag_ parsed above)
       field_cached_ = false;
       mag_flags_ = 0;
       if (mag_.st1 & ak8963::kDrdy) mag_flags_ |= kMagNew;
@@ -215,12 +224,12 @@ void App::handle_sample(const hal::Twi::Prefetch& pf) {
     } else {
       mag_flags_ = kMagAbsent;
       const uint32_t now = hal::micros();
-      if (pf.second_result == BusResult::kNackAddress) {
+      if (r2 == BusResult::kNackAddress) {
         mag_ok_ = false;  // 6-DOF from here; run() retries start_mag() every five seconds
         last_mag_retry_us_ = now;
         report(Fault::kAkNack, now, kAkName, kStoppedAnswering);
       } else {
-        on_bus_error(pf.second_result, now);
+        on_bus_error(r2, now);
       }
     }
   } else if (!mag_ok_) {
@@ -237,7 +246,7 @@ void App::handle_sample(const hal::Twi::Prefetch& pf) {
   if (raw_due) raw_count_ = 0;
   if (raw_due && !tm_.text_mode()) tm_.raw(t_us, s, mag_, mag_flags_);
   if (raw_due && tm_.text_mode() && !settings_.att_on) tm_.text_sample(nullptr, &s, mag_);
-  fuse(t_us, s, raw_due);
+  fuse(t_us, in, s, raw_due);
   last_sample_us_ = t_us;
   if (fault_ == Fault::kBusTimeout || fault_ == Fault::kDrdyTimeout) {
     set_fault(Fault::kNone, hal::micros());  // samples flow again
@@ -308,35 +317,22 @@ void App::apply_filter_settings() {
   field_cached_ = false;
 }
 
-// Chip axes to body axes in place (docs/frames.md, core/axes.h). Out of line: fuse() does
-// it three times.
-__attribute__((noinline)) static void to_body(int16_t v[3]) {
-  const Vec3i16 b = chip_to_body(Vec3i16{v[0], v[1], v[2]});
-  v[1] = b.y;
-  v[2] = b.z;
-}
-
-void App::fuse(uint32_t t_us, const Mpu9250Sample& s, bool raw_due) {
-  // Chip-axis counts -> calibrated -> body axes (docs/frames.md), then one filter update.
-  ImuRaw in;
-  for (uint8_t i = 0; i < 3; ++i) {
-    in.accel[i] = s.accel[i];
-    in.gyro[i] = s.gyro[i];
-  }
-  calibration_apply(settings_.cal, cal_counts_, in.accel, in.gyro, nullptr);
-  to_body(in.gyro);
-  to_body(in.accel);
+// in's accelerometer and gyro (handle_sample) with the field (kept in in_ from one sample to
+// the next: it changes one sample in ten at 1 kHz), then one filter update.
+void App::fuse(uint32_t t_us, ImuRaw& in, const Mpu9250Sample& s, bool raw_due) {
   if (!field_cached_) {  // a new field (at 1 kHz, one sample in ten), ASA or calibration
     const Vec3i16 ak = {mag_.field[0], mag_.field[1], mag_.field[2]};
     const Vec3i16 mc = ak8963_to_chip(ak8963_adjust(ak, ak_.asa()));
-    field_body_[0] = mc.x;
-    field_body_[1] = mc.y;
-    field_body_[2] = mc.z;
-    calibration_apply_field(settings_.cal, cal_counts_, field_body_);
-    to_body(field_body_);
+    int16_t* const m = in.mag;
+    m[0] = mc.x;
+    m[1] = mc.y;
+    m[2] = mc.z;
+    calibration_apply_field(settings_.cal, cal_counts_, m);
+    const Vec3i16 b = chip_to_body(Vec3i16{m[0], m[1], m[2]});
+    m[1] = b.y;
+    m[2] = b.z;
     field_cached_ = true;
   }
-  for (uint8_t i = 0; i < 3; ++i) in.mag[i] = field_body_[i];
   in.mag_valid = settings_.mode_9dof && mag_ok_ && !(mag_flags_ & (kMagHofl | kMagAbsent));
   const uint32_t dt_us = fused_once_ ? t_us - last_fused_us_ : 0;
   last_fused_us_ = t_us;
@@ -439,8 +435,10 @@ void App::poll_commands() {
       line_overflow_ = false;
       line_broken_ = false;
     }
+    if (!hal::uart_rx_available()) return;  // (as a rule: nothing received)
     // Bytes lost to a full receive buffer break the line they fell in: it must not run as
-    // some other, shorter command.
+    // some other, shorter command. (A buffer that overflowed holds bytes: the check above
+    // lets it through.)
     const uint16_t overflows = hal::uart_rx_overflows();
     if (overflows != rx_overflows_seen_) {
       rx_overflows_seen_ = overflows;
@@ -469,7 +467,7 @@ void App::run() {
   twi_.init(kTwiHz);
   hal::drdy_init();
   set_sleep_mode(SLEEP_MODE_IDLE);
-  sleep_enable();  // for good: the main loop's SLEEP is the only one (below)
+  sleep_enable();  // for good: the main loop sleeps (below), and so do the bus waits (twi.cpp)
   sei();
 
   uint32_t now = hal::micros();
@@ -480,18 +478,25 @@ void App::run() {
   send_status(now);
   start_sensors(now);
 
+  uint32_t wake_us = hal::micros();
   for (;;) {
-    const uint32_t wake_us = hal::micros();
-    hal::Twi::Prefetch pf;
-    if (state_ == State::kRunning && twi_.collect(&pf)) {
+    const hal::Twi::Prefetch* const pf = state_ == State::kRunning ? twi_.collect() : nullptr;
+    const bool sampled = pf != nullptr;
+    if (sampled) {
       // data-ready interrupts whose sample was never read (both buffers were full)
-      if (drdy_counted_) dropped_ += pf.drdy_count - handled_drdy_ - 1;
+      const uint16_t next = static_cast<uint16_t>(handled_drdy_ + 1);
+      if (drdy_counted_ && pf->drdy_count != next) {
+        dropped_ += static_cast<uint16_t>(pf->drdy_count - next);  // (the counts are modulo 2^16)
+      }
       drdy_counted_ = true;
-      handled_drdy_ = pf.drdy_count;
-      on_sample(pf);
+      handled_drdy_ = pf->drdy_count;
+      on_sample(*pf);
     }
     now = hal::micros();
-    if (state_ == State::kRunning && now - last_sample_us_ > drdy_timeout_us_) on_drdy_timeout(now);
+    // (just after a sample the data-ready timeout, five periods at least, cannot be due)
+    if (!sampled && state_ == State::kRunning && now - last_sample_us_ > drdy_timeout_us_) {
+      on_drdy_timeout(now);
+    }
     if (state_ == State::kMpuFailed && now - last_retry_us_ >= kRetryPeriodUs) start_sensors(now);
     if (state_ == State::kRunning && !mag_ok_ && now - last_mag_retry_us_ >= kMagRetryPeriodUs) {
       start_mag(now);
@@ -516,7 +521,7 @@ void App::run() {
     // timestamp back). poll_commands() has read every received byte unless its line waits
     // for room, which the second condition watches (only this loop sets line_pending_).
     //
-    // SE stays set (this is the firmware's only SLEEP). sei's next instruction, SLEEP, runs
+    // SE stays set (hal/avr/twi.cpp's bus waits sleep too). sei's next instruction, SLEEP, runs
     // before any pending interrupt, which then wakes the CPU at once. The instruction after
     // SLEEP must not be cli: simavr does not sleep while an interrupt is pending, and with
     // "sei; sleep; cli" it never services it (the emulated board spins awake;
@@ -544,6 +549,7 @@ void App::run() {
           : "memory");
     }
     hal::g_wake = 0;
+    wake_us = hal::clock_us_irq_off();  // (interrupts are off: no SREG saved around it)
     sei();
   }
 }

@@ -20,13 +20,18 @@ struct TxIndexOf<true> {
 using TxIndex = TxIndexOf<fx::hal::kUartTxBuffer <= 256>::type;
 }  // namespace
 
-// The transmit ring, which the UDRE interrupt (uart_isr.S) empties, hence C linkage.
+// The transmit ring, which the UDRE interrupt (uart_isr.S) empties, hence C linkage. (On the
+// Uno the ring is RAM's top page, uart_isr.h.)
 extern "C" {
+#if !defined(FX_UART_TX_AT)
 uint8_t fx_uart_tx[fx::hal::kUartTxBuffer];
+#define g_tx fx_uart_tx
+#else
+#define g_tx (reinterpret_cast<uint8_t*>(FX_UART_TX_AT))
+#endif
 volatile TxIndex fx_uart_tx_head = 0;  // written by the main loop
 volatile TxIndex fx_uart_tx_tail = 0;  // written by the UDRE ISR
 }
-#define g_tx fx_uart_tx
 #define g_tx_head fx_uart_tx_head
 #define g_tx_tail fx_uart_tx_tail
 
@@ -77,7 +82,13 @@ uint16_t uart_tx_free() {
 
 bool uart_write(const uint8_t* data, uint16_t n) {
   if (uart_tx_free() < n) return false;
+  if (n == 0) return true;  // (the interrupt is on only while the ring holds bytes)
   const TxIndex head = g_tx_head;
+#if defined(FX_UART_TX_AT)
+  // One page: the byte index wraps by itself.
+  uint8_t i = head;
+  for (const uint8_t* const end = data + n; data != end;) g_tx[i++] = *data++;
+#else
   // Up to the end of the ring, then from its start: pointer copies, no mask per byte.
   uint16_t first = static_cast<uint16_t>(kUartTxBuffer - head);
   if (first > n) first = n;
@@ -86,6 +97,7 @@ bool uart_write(const uint8_t* data, uint16_t n) {
   while (data != split) *out++ = *data++;
   out = g_tx;
   for (const uint8_t* const end = data + (n - first); data != end;) *out++ = *data++;
+#endif
   const uint8_t sreg = SREG;
   cli();
   g_tx_head = static_cast<TxIndex>((head + n) & kTxMask);
