@@ -34,9 +34,7 @@ constexpr uint8_t kPaint = 0xC5;
 }
 extern "C" void fx_paint_stack() __attribute__((naked, used, section(".init3")));
 extern "C" void fx_paint_stack() {
-#if defined(FX_UART_TX_AT)
   SP = FX_UART_TX_AT - 1;  // the stack below the transmit ring, RAM's top page (uart_isr.h)
-#endif
   uint8_t* p = &__heap_start;
   const uint8_t* top = reinterpret_cast<uint8_t*>(SP) - 2;
   while (p < top) *p++ = kPaint;

@@ -7,28 +7,16 @@
 #include "clock.h"
 
 namespace {
-// The transmit indices in one byte where the buffer has 256 bytes (the Uno): the UDRE
-// interrupt, once a byte at 11.5 kB/s, then does no 16-bit arithmetic.
-template <bool kOneByte>
-struct TxIndexOf {
-  using type = uint16_t;
-};
-template <>
-struct TxIndexOf<true> {
-  using type = uint8_t;
-};
-using TxIndex = TxIndexOf<fx::hal::kUartTxBuffer <= 256>::type;
+// The transmit indices are bytes: the ring is one page (uart_isr.h), so the UDRE interrupt,
+// once a byte at 11.5 kB/s, does no 16-bit arithmetic.
+using TxIndex = uint8_t;
+static_assert(fx::hal::kUartTxBuffer == 256, "the transmit ring is one page");
 }  // namespace
 
-// The transmit ring, which the UDRE interrupt (uart_isr.S) empties, hence C linkage. (On the
-// Uno the ring is RAM's top page, uart_isr.h.)
+// The transmit ring, which the UDRE interrupt (uart_isr.S) empties, hence C linkage: RAM's
+// top page (uart_isr.h).
 extern "C" {
-#if !defined(FX_UART_TX_AT)
-uint8_t fx_uart_tx[fx::hal::kUartTxBuffer];
-#define g_tx fx_uart_tx
-#else
 #define g_tx (reinterpret_cast<uint8_t*>(FX_UART_TX_AT))
-#endif
 volatile TxIndex fx_uart_tx_head = 0;  // written by the main loop
 volatile TxIndex fx_uart_tx_tail = 0;  // written by the UDRE ISR
 }
@@ -84,20 +72,9 @@ bool uart_write(const uint8_t* data, uint16_t n) {
   if (uart_tx_free() < n) return false;
   if (n == 0) return true;  // (the interrupt is on only while the ring holds bytes)
   const TxIndex head = g_tx_head;
-#if defined(FX_UART_TX_AT)
   // One page: the byte index wraps by itself.
   uint8_t i = head;
   for (const uint8_t* const end = data + n; data != end;) g_tx[i++] = *data++;
-#else
-  // Up to the end of the ring, then from its start: pointer copies, no mask per byte.
-  uint16_t first = static_cast<uint16_t>(kUartTxBuffer - head);
-  if (first > n) first = n;
-  uint8_t* out = g_tx + head;
-  const uint8_t* const split = data + first;
-  while (data != split) *out++ = *data++;
-  out = g_tx;
-  for (const uint8_t* const end = data + (n - first); data != end;) *out++ = *data++;
-#endif
   const uint8_t sreg = SREG;
   cli();
   g_tx_head = static_cast<TxIndex>((head + n) & kTxMask);

@@ -7,9 +7,8 @@
 namespace fx {
 namespace hal {
 
-// Powers of two (the index wraps by a mask); the transmit buffer's size is in uart_isr.h.
-constexpr uint16_t kUartTxBuffer = FX_UART_TX_SIZE;
-constexpr uint8_t kUartRxBuffer = 128;
+constexpr uint16_t kUartTxBuffer = FX_UART_TX_SIZE;  // one page of RAM (uart_isr.h)
+constexpr uint8_t kUartRxBuffer = 128;               // a power of two: its index wraps by a mask
 
 void uart_init(uint32_t baud);
 // Queues all n bytes or none (a frame is never cut); false when there is no room.

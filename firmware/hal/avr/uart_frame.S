@@ -14,7 +14,6 @@
 #include "hal/avr/uart_isr.h"
 
 #define B r18     /* the byte */
-#define CNT r19   /* (the Mega) ring slots left before its end, 255 when more */
 #define CODE r20  /* COBS: 1 + the non-zero bytes since the code's slot (Y) */
 #define PHASE r21 /* 0: the payload; 1: its CRC and the delimiter */
 #define N r22     /* bytes left in this phase */
@@ -22,20 +21,11 @@
 #define LO r24    /* the CRC */
 #define HI r25
 
-; B into the ring's next slot, Z. The Uno's ring is one 256-byte page (uart_isr.h): the
-; slot's address is its index in r30, which wraps by itself.
+; B into the ring's next slot, Z. The ring is one 256-byte page (uart_isr.h): the slot's
+; address is its index in r30, which wraps by itself.
 .macro PUT
-#if defined(FX_UART_TX_AT)
   st    Z, B
   inc   r30
-#else
-  st    Z+, B
-  dec   CNT
-  brne  9f
-  ldi   r30, lo8(fx_uart_tx)
-  ldi   r31, hi8(fx_uart_tx)
-9:
-#endif
 .endm
 
 .global fx_uart_frame
@@ -47,7 +37,6 @@ fx_uart_frame:
   ; room: n + 4 bytes (the code, n + 2, the delimiter) of the free size - 1 - used
   in    r0, _SFR_IO_ADDR(SREG)
   cli
-#if defined(FX_UART_TX_AT)
   lds   r30, fx_uart_tx_tail
   out   _SFR_IO_ADDR(SREG), r0
   lds   r28, fx_uart_tx_head
@@ -61,33 +50,6 @@ fx_uart_frame:
   ldi   r29, hi8(FX_UART_TX_AT) ; Y: the first code's slot
   movw  r30, r28
   inc   r30                     ; Z: the first data slot
-#else
-  lds   r30, fx_uart_tx_tail
-  lds   r31, fx_uart_tx_tail + 1
-  out   _SFR_IO_ADDR(SREG), r0
-  lds   r28, fx_uart_tx_head
-  lds   r29, fx_uart_tx_head + 1
-  sub   r30, r28
-  sbc   r31, r29
-  subi  r30, 1
-  sbci  r31, 0
-  andi  r31, hi8(FX_UART_TX_SIZE - 1)   ; the free bytes
-  mov   r24, N
-  subi  r24, -4
-  cp    r30, r24
-  cpc   r31, r1
-  brlo  .Lfull
-  ldi   CNT, lo8(FX_UART_TX_SIZE)       ; slots to the end
-  ldi   T, hi8(FX_UART_TX_SIZE)
-  sub   CNT, r28
-  sbc   T, r29
-  cpse  T, r1
-  ldi   CNT, 255                ; (a frame is shorter)
-  subi  r28, lo8(-(fx_uart_tx))
-  sbci  r29, hi8(-(fx_uart_tx))
-  movw  r30, r28                ; Y: the first code's slot
-  PUT                           ; (B: any) Z: the first data slot
-#endif
   ldi   CODE, 1
   ldi   PHASE, 0
   ldi   LO, 0xFF                ; kCrc16Init
@@ -144,7 +106,6 @@ fx_uart_frame:
   pop   r0
   in    r0, _SFR_IO_ADDR(SREG)
   cli
-#if defined(FX_UART_TX_AT)
   sts   fx_uart_tx_head, r30    ; Z, after the delimiter
   ; The interrupt is off when the ring was empty (uart_isr.S): with the transmitter idle,
   ; the frame's first byte goes out from here, not through one more interrupt.
@@ -162,15 +123,6 @@ fx_uart_frame:
   ori   r24, _BV(UDRIE0)
   sts   _SFR_MEM_ADDR(UCSR0B), r24
 4:
-#else
-  subi  r30, lo8(fx_uart_tx)    ; the new head: Z, after the delimiter
-  sbci  r31, hi8(fx_uart_tx)
-  sts   fx_uart_tx_head, r30
-  sts   fx_uart_tx_head + 1, r31
-  lds   r24, _SFR_MEM_ADDR(UCSR0B)
-  ori   r24, _BV(UDRIE0)
-  sts   _SFR_MEM_ADDR(UCSR0B), r24
-#endif
   out   _SFR_IO_ADDR(SREG), r0
   ldi   r24, 1
 .Lret:

@@ -5,10 +5,10 @@
 ; the bytes they queue). One comes every 87 us at 115200 baud, ~8 a sample at 1 kHz.
 ;
 ; The ring: fx_uart_tx_head (written by the main loop, with interrupts off) and
-; fx_uart_tx_tail (written here only). On the Uno the ring is RAM's top page (uart_isr.h)
-; and the indices are bytes: a slot's address is (page, index), so no addition, no flag
-; changed and SREG not saved: 30 cycles from the vector's jump to reti (was 39). On the
-; Mega it is fx_uart_tx[FX_UART_TX_SIZE] with 16-bit indices.
+; fx_uart_tx_tail (written here only). The ring is RAM's top page (uart_isr.h) and the
+; indices are bytes: a slot's address is (page, index), so no addition, no flag changed
+; and SREG not saved: 30 cycles from the vector's jump to reti (was 39; on the Mega, whose
+; 1 KB ring took 16-bit indices, ~50).
 
 #include <avr/io.h>
 #include "hal/avr/board.h"
@@ -17,7 +17,6 @@
 .global FX_UART_UDRE_VECT
 .type FX_UART_UDRE_VECT, @function
 FX_UART_UDRE_VECT:
-#if defined(FX_UART_TX_AT)
   push  r24
   push  r30
   push  r31
@@ -39,39 +38,4 @@ FX_UART_UDRE_VECT:
   pop   r30
   pop   r24
   reti
-#else
-  push  r24
-  in    r24, _SFR_IO_ADDR(SREG)
-  push  r24
-  push  r25
-  push  r30
-  push  r31
-  lds   r30, fx_uart_tx_tail
-  lds   r31, fx_uart_tx_tail + 1
-  movw  r24, r30                ; tail
-  subi  r30, lo8(-(fx_uart_tx))
-  sbci  r31, hi8(-(fx_uart_tx))
-  ld    r31, Z
-  sts   _SFR_MEM_ADDR(UDR0), r31
-  adiw  r24, 1
-  andi  r25, hi8(FX_UART_TX_SIZE - 1)   ; (tail + 1) & (size - 1): the low byte keeps all
-  sts   fx_uart_tx_tail + 1, r25
-  sts   fx_uart_tx_tail, r24
-  lds   r30, fx_uart_tx_head
-  lds   r31, fx_uart_tx_head + 1
-  cp    r24, r30
-  cpc   r25, r31
-  brne  .Ldone
-  lds   r30, _SFR_MEM_ADDR(UCSR0B)      ; the last byte: the interrupt off
-  andi  r30, ~_BV(UDRIE0)
-  sts   _SFR_MEM_ADDR(UCSR0B), r30
-.Ldone:
-  pop   r31
-  pop   r30
-  pop   r25
-  pop   r24
-  out   _SFR_IO_ADDR(SREG), r24
-  pop   r24
-  reti
-#endif
 .size FX_UART_UDRE_VECT, . - FX_UART_UDRE_VECT
