@@ -2,7 +2,9 @@
 """Print an AVR ELF's flash and RAM use against the MCU's capacity.
 
 flash = .text + .data (initialised data is stored in flash and copied to RAM at boot);
-RAM = .data + .bss + .noinit (static use; the stack comes on top at run time).
+RAM = .data + .bss + .noinit + the bytes the firmware keeps outside any section (its
+symbol fx_ram_top_reserved: the transmit ring in RAM's top page, above the stack): static
+use; the stack comes on top at run time.
 """
 import argparse
 import json
@@ -22,6 +24,16 @@ def sections(elf: str) -> dict[str, int]:
     return sizes
 
 
+def reserved(elf: str) -> int:
+    """fx_ram_top_reserved's value (an absolute symbol), 0 without one."""
+    out = subprocess.run(["avr-nm", elf], check=True, capture_output=True, text=True).stdout
+    for line in out.splitlines():
+        parts = line.split()
+        if len(parts) == 3 and parts[2] == "fx_ram_top_reserved":
+            return int(parts[0], 16)
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--mcu", required=True, choices=sorted(CAPACITY))
@@ -31,15 +43,18 @@ def main() -> int:
     a = ap.parse_args()
     s = sections(a.elf)
     flash = s.get(".text", 0) + s.get(".data", 0)
-    ram = s.get(".data", 0) + s.get(".bss", 0) + s.get(".noinit", 0)
+    top = reserved(a.elf)
+    ram = s.get(".data", 0) + s.get(".bss", 0) + s.get(".noinit", 0) + top
     flash_cap, ram_cap = CAPACITY[a.mcu]
     if a.app_flash:
         flash_cap = a.app_flash
     if a.json:
-        print(json.dumps({"mcu": a.mcu, "flash_bytes": flash, "ram_bytes": ram}))
+        print(json.dumps({"mcu": a.mcu, "flash_bytes": flash, "ram_bytes": ram,
+                          "ram_top_reserved_bytes": top}))
     else:
         print(f"{a.mcu}: flash {flash} B ({100 * flash / flash_cap:.1f}% of the {flash_cap} below the bootloader), "
-              f"RAM {ram} B ({100 * ram / ram_cap:.1f}% of {ram_cap}) static")
+              f"RAM {ram} B ({100 * ram / ram_cap:.1f}% of {ram_cap}) static"
+              + (f", {top} B of it at RAM's top" if top else ""))
     return 0
 
 

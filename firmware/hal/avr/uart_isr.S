@@ -14,6 +14,10 @@
 #include "hal/avr/board.h"
 #include "hal/avr/uart_isr.h"
 
+; The ring's bytes, which no section holds, for the size report (tools/avr_size.py)
+.global fx_ram_top_reserved
+.set fx_ram_top_reserved, FX_UART_TX_SIZE
+
 .global FX_UART_UDRE_VECT
 .type FX_UART_UDRE_VECT, @function
 FX_UART_UDRE_VECT:
