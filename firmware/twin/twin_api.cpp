@@ -113,6 +113,19 @@ void fxt_asa_adjust_many(size_t n, const int16_t* h, const uint8_t* asa, int16_t
   for (size_t i = 0; i < n; ++i) out[i] = fx::ak8963_adjust(h[i], asa[i]);
 }
 
+namespace {
+// A calibration record's first 73 bytes (twin.CAL_RECORD, below)
+void read_calibration(const uint8_t* r, fx::Calibration* c, fx::CalibrationCounts* k) {
+  memcpy(c->accel.m, r, 18);
+  memcpy(c->mag.m, r + 18, 18);
+  memcpy(k->gyro_bias, r + 36, 6);
+  memcpy(k->accel_offset, r + 42, 6);
+  memcpy(k->mag_offset, r + 48, 6);
+  memcpy(k->gsens_q16, r + 54, 18);
+  k->has_gsens = r[72] != 0;
+}
+}  // namespace
+
 // calibration_apply on packed records (twin.CAL_RECORD, as bench_uart's 'M' 10 reads them):
 // accel matrix [9], mag matrix [9], gyro_bias [3], accel_offset [3], mag_offset [3],
 // gsens_q16 [9] (int16), has_gsens (u8), accel [3], gyro [3], mag [3] (int16); out: the
@@ -122,13 +135,7 @@ void fxt_calibrate_many(size_t n, const uint8_t* records, int16_t* out) {
     fx::Calibration c;
     fx::CalibrationCounts k;
     int16_t v[9];
-    memcpy(c.accel.m, records, 18);
-    memcpy(c.mag.m, records + 18, 18);
-    memcpy(k.gyro_bias, records + 36, 6);
-    memcpy(k.accel_offset, records + 42, 6);
-    memcpy(k.mag_offset, records + 48, 6);
-    memcpy(k.gsens_q16, records + 54, 18);
-    k.has_gsens = records[72] != 0;
+    read_calibration(records, &c, &k);
     memcpy(v, records + 73, 18);
     fx::calibration_apply(c, k, v, v + 3, v + 6);
     memcpy(out, v, 18);
@@ -141,13 +148,7 @@ void fxt_calibrate_body_many(size_t n, const uint8_t* records, int16_t* out) {
   for (size_t i = 0; i < n; ++i, records += 91, out += 6) {
     fx::Calibration c;
     fx::CalibrationCounts k;
-    memcpy(c.accel.m, records, 18);
-    memcpy(c.mag.m, records + 18, 18);
-    memcpy(k.gyro_bias, records + 36, 6);
-    memcpy(k.accel_offset, records + 42, 6);
-    memcpy(k.mag_offset, records + 48, 6);
-    memcpy(k.gsens_q16, records + 54, 18);
-    k.has_gsens = records[72] != 0;
+    read_calibration(records, &c, &k);
     uint8_t be[12];
     for (int j = 0; j < 12; j += 2) {  // the record's little-endian int16, byte-swapped
       be[j] = records[73 + j + 1];

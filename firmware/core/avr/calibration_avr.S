@@ -14,12 +14,8 @@
 #include "core/avr/calibration_avr.h"
 #include "core/avr/fx_avr_macros.h"
 
-; lo:hi = sat16(int16 at Y+off - int16 at Z+off). Clobbers r22, r23.
-.macro SUB_SAT lo, hi, off
-  ldd   \lo, Y+\off
-  ldd   \hi, Y+\off+1
-  ldd   r22, Z+\off
-  ldd   r23, Z+\off+1
+; lo:hi = sat16(lo:hi - r22:r23)
+.macro SAT_SUB lo, hi
   sub   \lo, r22
   sbc   \hi, r23
   brvc  1f
@@ -29,6 +25,15 @@
   ldi   \lo, 0x00
   ldi   \hi, 0x80
 1:
+.endm
+
+; lo:hi = sat16(int16 at Y+off - int16 at Z+off). Clobbers r22, r23.
+.macro SUB_SAT lo, hi, off
+  ldd   \lo, Y+\off
+  ldd   \hi, Y+\off+1
+  ldd   r22, Z+\off
+  ldd   r23, Z+\off+1
+  SAT_SUB \lo, \hi
 .endm
 
 ; r24:r25 = sat16((8192 + row . v) >> 14), row at X (advanced by 6), v in r16-r21 (mul_q14)
@@ -84,15 +89,7 @@ cal_vec:
 .macro SUB_SAT_R lo, hi, off
   ldd   r22, Y+\off
   ldd   r23, Y+\off+1
-  sub   \lo, r22
-  sbc   \hi, r23
-  brvc  1f
-  ldi   \lo, 0xFF              ; overflow: the true sign is the opposite of N
-  ldi   \hi, 0x7F
-  brmi  1f
-  ldi   \lo, 0x00
-  ldi   \hi, 0x80
-1:
+  SAT_SUB \lo, \hi
 .endm
 
 ; void fx_avr_calibrate_body(const Calibration* c, const CalibrationCounts* k,
