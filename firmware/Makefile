@@ -34,15 +34,14 @@ CXXFLAGS := -mmcu=$(MCU) -DF_CPU=$(F_CPU) -Os -std=gnu++11 -I. \
             -ffunction-sections -fdata-sections -fno-exceptions -fno-rtti \
             -fno-threadsafe-statics -MMD -MP $(CXXFLAGS_EXTRA)
 # -mrelax turns calls into the shorter rcall where they reach. -mcall-prologues shares the
-# register save/restore code (about 2 KB less flash) at a few cycles per call: everywhere
-# but the per-sample filter, whose cycle budget is in docs/filter.md. -flto lets the
-# linker's last compile inline across files (the Uno image is 800 B smaller and a 100 Hz
-# sample ~500 cycles cheaper); the link repeats -Os for it.
-CXXFLAGS += -mrelax -fdeclone-ctor-dtor -flto
+# register save/restore code (about 2 KB less flash) at a few cycles per call; the
+# per-sample filter is assembly (core/avr), which it does not touch (the image is the same
+# byte for byte with the C++ filter's file built without it, as it once was). -flto lets
+# the linker's last compile inline across files (the Uno image is 800 B smaller and a
+# 100 Hz sample ~500 cycles cheaper); the link repeats -Os for it.
+CXXFLAGS += -mrelax -mcall-prologues -fdeclone-ctor-dtor -flto
 LDFLAGS := -mmcu=$(MCU) -Os -flto -Wl,--gc-sections -mrelax \
            -Wl,--defsym,__TEXT_REGION_LENGTH__=$(APP_FLASH_$(BOARD)) $(LDFLAGS_EXTRA)
-HOT_SRCS := core/ahrs_fx.cpp
-$(filter-out $(HOT_SRCS:%.cpp=$(BUILD)/obj/%.o),$(OBJS)): CXXFLAGS += -mcall-prologues
 
 .PHONY: all all-boards clean size
 all: $(BUILD)/fixahrs.hex size
@@ -53,8 +52,8 @@ all-boards:
 
 # Objects depend on the flags too: a changed flag rebuilds everything.
 FLAGS_STAMP := $(BUILD)/flags.txt
-$(shell mkdir -p $(BUILD) && echo '$(CXXFLAGS) -mcall-prologues:$(HOT_SRCS)' | cmp -s - $(FLAGS_STAMP) || \
-        echo '$(CXXFLAGS) -mcall-prologues:$(HOT_SRCS)' > $(FLAGS_STAMP))
+$(shell mkdir -p $(BUILD) && echo '$(CXXFLAGS)' | cmp -s - $(FLAGS_STAMP) || \
+        echo '$(CXXFLAGS)' > $(FLAGS_STAMP))
 
 $(BUILD)/obj/%.o: %.cpp $(FLAGS_STAMP)
 	@mkdir -p $(dir $@)

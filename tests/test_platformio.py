@@ -17,7 +17,7 @@ pytestmark = pytest.mark.host
 
 MAKEFILE_FLAGS = ("-Os", "-std=gnu++11", "-ffunction-sections", "-fdata-sections",
                   "-fno-exceptions", "-fno-rtti", "-fno-threadsafe-statics",
-                  "-fdeclone-ctor-dtor", "-mrelax", "-flto")
+                  "-fdeclone-ctor-dtor", "-mrelax", "-mcall-prologues", "-flto")
 
 
 def _ini():

@@ -17,14 +17,12 @@ CXX := avr-g++
 CORE := ../core/ahrs_fx.cpp ../core/ahrs_fx_angles.cpp ../core/fx_atan.cpp ../core/fx_math.cpp \
         ../core/calibration.cpp
 HDRS := $(wildcard ../core/*.h) $(wildcard ../core/avr/*.h) bench_samples.h bench_load.h
-# The firmware's flags (firmware/Makefile), file by file: -mcall-prologues everywhere but
-# core/ahrs_fx.cpp, so the cycles measured here are the firmware's.
+# The firmware's flags (firmware/Makefile), so the cycles measured here are the firmware's.
 CXXFLAGS := -mmcu=$(MCU) -DF_CPU=16000000UL -Os -std=gnu++11 -I.. \
             -Wall -Wextra -Werror \
             -ffunction-sections -fdata-sections -fno-exceptions -fno-rtti \
-            -fno-threadsafe-statics -mrelax -fdeclone-ctor-dtor -flto
+            -fno-threadsafe-statics -mrelax -mcall-prologues -fdeclone-ctor-dtor -flto
 LDFLAGS := -mmcu=$(MCU) -Os -flto -Wl,--gc-sections -mrelax
-HOT := ../core/ahrs_fx.cpp
 CORE_ASM := $(wildcard ../core/avr/*.S)
 CORE_OBJS := $(CORE:../core/%.cpp=$(BUILD)/obj/core/%.o) $(CORE_ASM:../core/%.S=$(BUILD)/obj/core/%.o)
 
@@ -33,7 +31,7 @@ all: $(BUILD)/bench_core.elf $(BUILD)/bench_float.elf $(BUILD)/bench_uart.elf
 
 $(BUILD)/obj/core/%.o: ../core/%.cpp $(HDRS) Makefile
 	@mkdir -p $(dir $@)
-	$(CXX) $(CXXFLAGS) $(if $(filter $<,$(HOT)),,-mcall-prologues) -c $< -o $@
+	$(CXX) $(CXXFLAGS) -c $< -o $@
 
 $(BUILD)/obj/core/%.o: ../core/%.S $(wildcard ../core/avr/*.h) Makefile
 	@mkdir -p $(dir $@)
@@ -41,7 +39,7 @@ $(BUILD)/obj/core/%.o: ../core/%.S $(wildcard ../core/avr/*.h) Makefile
 
 $(BUILD)/obj/%.o: %.cpp $(HDRS) Makefile
 	@mkdir -p $(dir $@)
-	$(CXX) $(CXXFLAGS) -mcall-prologues -c $< -o $@
+	$(CXX) $(CXXFLAGS) -c $< -o $@
 
 $(BUILD)/%.elf: $(BUILD)/obj/%.o $(CORE_OBJS)
 	$(CXX) $(LDFLAGS) $^ -o $@
