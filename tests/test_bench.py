@@ -42,6 +42,9 @@ def test_bench_uno_json(emulator, monkeypatch):
     for t in r["rate_trials"]:
         assert t["cpu_share"] < t["awake_share"] < 1, t
     assert t100["awake_share"] < 0.25
+    best = next(t for t in r["rate_trials"] if t["rate_hz"] == r["max_rate_hz"])
+    assert r["awake_share_max_rate"] == round(best["awake_share"], 4)
+    assert t100["awake_share"] < r["awake_share_max_rate"] < 1
     # the table shows the same figures
     monkeypatch.setattr("fixahrs.bench.run_bench", lambda board: r)
     out = CliRunner().invoke(app, ["bench", "--board", "uno"]).output.splitlines()

@@ -208,6 +208,7 @@ def run_bench(board: str) -> dict:
     fcycles = _named(float_probes(b.name))
     best, trials = max_rate(b.name)
     at_100 = next((t for t in trials if t["rate_hz"] == 100), None)
+    at_best = next((t for t in trials if t["rate_hz"] == best), None)
     report = {
         "board": b.name,
         "mcu": b.mcu,
@@ -227,6 +228,9 @@ def run_bench(board: str) -> dict:
         "max_rate_hz": best,
         "cpu_share_100hz": None if at_100 is None else round(at_100["cpu_share"], 4),
         "status_cpu_permille_100hz": None if at_100 is None else at_100["status_cpu_permille"],
+        # at max_rate_hz, the share of the time the CPU is awake (interrupts and all)
+        "awake_share_max_rate": None if at_best is None or at_best["awake_share"] is None
+        else round(at_best["awake_share"], 4),
         "rate_trials": trials,
     }
     return report

@@ -260,7 +260,9 @@ def bench(
               f"{tr['period_cycles']} cycles ({100 * tr['cpu_share']:.1f} % median{awake}), "
               f"dropped {tr['dropped']}, ATTITUDE lost on the UART {tr['frames_lost']}: "
               + ("sustained" if tr["sustained"] else "NOT sustained"))
-    print(f"max 9-DOF rate: {r['max_rate_hz']} Hz; at 100 Hz one sample takes "
+    awake = "" if r.get("awake_share_max_rate") is None else \
+        f" (the CPU awake {100 * r['awake_share_max_rate']:.1f} % of the time there)"
+    print(f"max 9-DOF rate: {r['max_rate_hz']} Hz{awake}; at 100 Hz one sample takes "
           f"{100 * r['cpu_share_100hz']:.1f} % of the CPU")
 
 
