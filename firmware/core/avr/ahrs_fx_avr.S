@@ -2270,18 +2270,30 @@ ni_chain:                       ; the clamped flag into fx_avr_fuse's frame, on 
   ldd   \hi, Z+\off+1
 .endm
 
-; T = the int16 at X (advanced) sits at a rail: 32767 or -32768 (saturated(), ahrs_fx.cpp)
-.macro RAIL
-  ld    r20, X+
-  ld    r21, X+
-  subi  r21, 0x80               ; hi ^ 0x80: 0xFF with lo 0xFF, or 0x00 with lo 0x00
-  cp    r21, r20
+; T set when lo:hi (an int16, both bytes consumed) sits at a rail: 32767 or -32768
+; (saturated(), ahrs_fx.cpp)
+.macro RAIL_TEST lo, hi
+  subi  \hi, 0x80               ; hi ^ 0x80: 0xFF with lo 0xFF, or 0x00 with lo 0x00
+  cp    \hi, \lo
   brne  1f
-  subi  r20, 0xFF
-  cpi   r20, 2
+  subi  \lo, 0xFF
+  cpi   \lo, 2
   brsh  1f
   set
 1:
+.endm
+; T set when the int16 at X (advanced) sits at a rail
+.macro RAIL
+  ld    r20, X+
+  ld    r21, X+
+  RAIL_TEST r20, r21
+.endm
+; the same, the channel kept in lo:hi (an even pair; r24, r25 scratch)
+.macro RAIL_KEEP lo, hi
+  ld    \lo, X+
+  ld    \hi, X+
+  movw  r24, \lo
+  RAIL_TEST r24, r25
 .endm
 
 ; compare f2 (r2-r5) with the uint32 at Y+off (r20 scratch)
@@ -2393,10 +2405,10 @@ fx_avr_fuse:
   brtc  1f
   ori   r18, F_GYRO_SAT
 1:
-  clt
-  RAIL
-  RAIL
-  RAIL
+  clt                           ; (the accelerometer kept for |f|^2)
+  RAIL_KEEP r16, r17
+  RAIL_KEEP r20, r21
+  RAIL_KEEP r22, r23
   ldi   r19, FUSE_ACCEL
   brtc  2f
   ori   r18, F_ACCEL_SAT
@@ -2404,7 +2416,9 @@ fx_avr_fuse:
 2:
   ; |f|^2 in [accel_lo, accel_hi]
   movw  r30, r10                ; Z = raw
-  SUMSQ3_AT RAW_ACCEL, r16, r17
+  SQSS  r2, r3, r4, r5, r16, r17
+  SQACC r2, r3, r4, r5, r20, r21
+  SQACC r2, r3, r4, r5, r22, r23
   CP_F2 S_ACCEL_LO
   brlo  3f                      ; f2 < lo
   CP_F2 S_ACCEL_HI
