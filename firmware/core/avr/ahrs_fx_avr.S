@@ -1407,10 +1407,10 @@ gradient_body:
   mov   r14, r22
   tst   r14
   brne  1f
-  S_GRAVITY r2, r3, r4, r5      ; 6-DOF: s = a_z - e_g,z
-  ST_S
-  CROSS_V K_R+12, K_A, HALF_REG  ; v = e_g x a / 2 (e_g = row 2)
-  rjmp  direction_regs
+  CROSS_V K_R+12, K_A, HALF_REG  ; 6-DOF: v = e_g x a / 2 (e_g = row 2), in r2-r13
+  S_GRAVITY r16, r17, r18, r19  ; s = a_z - e_g,z, in the registers direction_regs takes
+  adiw  r28, K_V
+  rjmp  direction_regs_s
 1:
   ldd   r16, Y+K_M+0
   ldd   r17, Y+K_M+1
@@ -1916,22 +1916,23 @@ increment_body:
 .endm
 
 ; direction_regs (Y = k, v0 r2-r5, v1 r6-r9, v2 r10-r13, from gradient_body): (44)
-; u = (s, v) / |(s, v)| as in ahrs_fx_update: normalize_n of (s, v) (s Q29, k->s), then
-; unit_tail into u. u = 0 when (s, v) = 0. All four values stay in registers: s in r16-r19, v0 r20-r23, v1 r24-r27, v2 r2-r5; the words g
+; u = (s, v) / |(s, v)| as in ahrs_fx_update: normalize_n of (s, v) (s Q29, k->s; at
+; direction_regs_s already in r16-r19, with Y = k->v), then unit_tail into u. u = 0 when (s, v) = 0. All four values stay in registers: s in r16-r19, v0 r20-r23, v1 r24-r27, v2 r2-r5; the words g
 ; into r6-r13.
 .type direction_regs, @function
 direction_regs:
+  adiw  r28, K_V                ; Y = k->v (ldd reaches 63 bytes)
+  ldd   r16, Y+K_S-K_V
+  ldd   r17, Y+K_S-K_V+1
+  ldd   r18, Y+K_S-K_V+2
+  ldd   r19, Y+K_S-K_V+3
+direction_regs_s:               ; (the 6-DOF gradient's entry: s in r16-r19, Y = k->v)
   movw  r20, r2
   movw  r22, r4
   movw  r24, r6
   movw  r26, r8
   movw  r2, r10
   movw  r4, r12
-  adiw  r28, K_V                ; Y = k->v (ldd reaches 63 bytes)
-  ldd   r16, Y+K_S-K_V
-  ldd   r17, Y+K_S-K_V+1
-  ldd   r18, Y+K_S-K_V+2
-  ldd   r19, Y+K_S-K_V+3
   clr   r10
   clr   r11
   movw  r12, r10
