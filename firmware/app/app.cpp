@@ -328,9 +328,7 @@ void App::fuse(uint32_t t_us, ImuRaw& in, const Mpu9250Sample& s, bool raw_due) 
     m[1] = mc.y;
     m[2] = mc.z;
     calibration_apply_field(settings_.cal, cal_counts_, m);
-    const Vec3i16 b = chip_to_body(Vec3i16{m[0], m[1], m[2]});
-    m[1] = b.y;
-    m[2] = b.z;
+    chip_to_body_in_place(m);
     field_cached_ = true;
   }
   in.mag_valid = settings_.mode_9dof && mag_ok_ && !(mag_flags_ & (kMagHofl | kMagAbsent));

@@ -31,6 +31,12 @@ inline Vec3i16 chip_to_body(const Vec3i16& chip) {
   Vec3i16 b = {chip.x, axes_neg(chip.y), axes_neg(chip.z)};
   return b;
 }
+// The same on an int16[3], in place
+inline void chip_to_body_in_place(int16_t v[3]) {
+  const Vec3i16 b = chip_to_body(Vec3i16{v[0], v[1], v[2]});
+  v[1] = b.y;
+  v[2] = b.z;
+}
 
 // AK8963 datasheet 8.3.11: H_adj = H * ((ASA - 128) * 0.5 / 128 + 1)
 //                                = H * (256 + ASA - 128) / 256 = H * (ASA + 128) / 256,

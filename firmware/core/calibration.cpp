@@ -155,12 +155,8 @@ void calibration_apply_body(const Calibration& c, const CalibrationCounts& k,
     gyro[i] = static_cast<int16_t>((gyro_be[2 * i] << 8) | gyro_be[2 * i + 1]);
   }
   calibration_apply(c, k, accel, gyro, nullptr);
-  const Vec3i16 a = chip_to_body(Vec3i16{accel[0], accel[1], accel[2]});
-  const Vec3i16 g = chip_to_body(Vec3i16{gyro[0], gyro[1], gyro[2]});
-  accel[1] = a.y;
-  accel[2] = a.z;
-  gyro[1] = g.y;
-  gyro[2] = g.z;
+  chip_to_body_in_place(accel);
+  chip_to_body_in_place(gyro);
 #endif
 }
 
