@@ -6,19 +6,14 @@
 #include "board.h"
 #include "clock.h"
 
-namespace {
-// The transmit indices are bytes: the ring is one page (uart_isr.h), so the UDRE interrupt,
-// once a byte at 11.5 kB/s, does no 16-bit arithmetic.
-using TxIndex = uint8_t;
-static_assert(fx::hal::kUartTxBuffer == 256, "the transmit ring is one page");
-}  // namespace
-
 // The transmit ring, which the UDRE interrupt (uart_isr.S) empties, hence C linkage: RAM's
-// top page (uart_isr.h).
+// top page (uart_isr.h). Its indices are bytes, which wrap by themselves, so the UDRE
+// interrupt, once a byte at 11.5 kB/s, does no 16-bit arithmetic.
+static_assert(fx::hal::kUartTxBuffer == 256, "the transmit ring is one page");
 extern "C" {
 #define g_tx (reinterpret_cast<uint8_t*>(FX_UART_TX_AT))
-volatile TxIndex fx_uart_tx_head = 0;  // written by the main loop
-volatile TxIndex fx_uart_tx_tail = 0;  // written by the UDRE ISR
+volatile uint8_t fx_uart_tx_head = 0;  // written by the main loop
+volatile uint8_t fx_uart_tx_tail = 0;  // written by the UDRE ISR
 }
 #define g_tx_head fx_uart_tx_head
 #define g_tx_tail fx_uart_tx_tail
@@ -28,7 +23,6 @@ uint8_t g_rx[fx::hal::kUartRxBuffer];
 volatile uint8_t g_rx_head = 0;
 volatile uint8_t g_rx_tail = 0;
 volatile uint16_t g_rx_overflows = 0;
-constexpr TxIndex kTxMask = static_cast<TxIndex>(fx::hal::kUartTxBuffer - 1);
 constexpr uint8_t kRxMask = fx::hal::kUartRxBuffer - 1;
 }  // namespace
 
@@ -63,7 +57,7 @@ void uart_init(uint32_t baud) {
 uint16_t uart_tx_free() {
   const uint8_t sreg = SREG;
   cli();
-  const uint16_t used = static_cast<TxIndex>(g_tx_head - g_tx_tail) & kTxMask;
+  const uint8_t used = static_cast<uint8_t>(g_tx_head - g_tx_tail);
   SREG = sreg;
   return kUartTxBuffer - 1 - used;
 }
@@ -71,13 +65,12 @@ uint16_t uart_tx_free() {
 bool uart_write(const uint8_t* data, uint16_t n) {
   if (uart_tx_free() < n) return false;
   if (n == 0) return true;  // (the interrupt is on only while the ring holds bytes)
-  const TxIndex head = g_tx_head;
-  // One page: the byte index wraps by itself.
+  const uint8_t head = g_tx_head;
   uint8_t i = head;
   for (const uint8_t* const end = data + n; data != end;) g_tx[i++] = *data++;
   const uint8_t sreg = SREG;
   cli();
-  g_tx_head = static_cast<TxIndex>((head + n) & kTxMask);
+  g_tx_head = static_cast<uint8_t>(head + n);
   UCSR0B |= _BV(UDRIE0);
   SREG = sreg;
   return true;
