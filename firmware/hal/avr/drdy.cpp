@@ -1,15 +1,16 @@
 #include "drdy.h"
 
-#include <avr/interrupt.h>
+#include <avr/io.h>
 
 #include "board.h"
 
 // FX_DRDY_VECT is hal/avr/drdy_isr.S: it counts, stamps the time and starts the sample's
 // read when the prefetch is armed (twi.h).
 extern "C" {
-// Data-ready interrupts since boot, modulo 2^16: its users count the ones between two
-// samples (at most five periods apart before the data-ready timeout), so 16 bits keep the
-// interrupt's count and store short.
+// Data-ready interrupts since boot, modulo 2^16, which the ISR stamps each read with (the
+// prefetch slot's drdy_count): the main loop counts the ones between two samples (at most
+// five periods apart before the data-ready timeout), so 16 bits keep the interrupt's
+// count and store short.
 volatile uint16_t fx_drdy_n = 0;
 }
 
@@ -17,14 +18,6 @@ namespace fx {
 namespace hal {
 
 void drdy_init() { FX_DRDY_SETUP(); }
-
-uint16_t drdy_count() {
-  const uint8_t sreg = SREG;
-  cli();
-  const uint16_t n = fx_drdy_n;
-  SREG = sreg;
-  return n;
-}
 
 }  // namespace hal
 }  // namespace fx

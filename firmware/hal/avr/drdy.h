@@ -8,8 +8,6 @@ namespace fx {
 namespace hal {
 
 void drdy_init();
-// Data-ready interrupts since boot, modulo 2^16 (drdy.cpp).
-uint16_t drdy_count();
 
 }  // namespace hal
 }  // namespace fx
