@@ -253,9 +253,10 @@ def edge_vectors():
     of reach: the correction, at most 2 beta = 115 deg/s = 15,000 counts at +-250 deg/s, can
     never hold an attitude against that much.) The first part's dt alternates between two
     values, as a board's do, with a third now and then: the dt constants' slots (one per
-    value of dt's two low bits) hit, and replaced by a dt 4 us from theirs. Then the field's length swept from 20 to 2,300 counts (the block shift's
-    byte, 24-bit and bit paths). Then 1 kHz with the field renewed every tenth sample, as
-    the AK8963's at 100 Hz (the unit vector kept for the same counts: reused, replaced),
+    value of dt's two low bits) hit, and replaced by a dt 4 us from theirs. Then the field's
+    length swept from 20 to 2,300 counts (the block shift's byte, 24-bit and bit paths).
+    Then 1 kHz with the field renewed every tenth sample, as the AK8963's at 100 Hz (the
+    unit vector kept for the same counts: reused, replaced),
     its intervals a board's 998.6 us with stamps up to 4 us late now and then (every slot
     in use, and replaced).
     Last, dt = 3579 us, where kdt is 0xFFFF at +-250 deg/s (its fraction is then 0, as

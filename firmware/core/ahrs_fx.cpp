@@ -488,8 +488,8 @@ __attribute__((noinline)) void integrate(AhrsFx* s, Work* k, bool normalised) {
 // gyro count is 0.5..1 unit (kdt in [2^15, 2^16)); sh is the bit length of k0's high word
 // (k0 < 2^32, so sh <= 16). A board's dt alternates between two values (the MPU-9250's
 // clock against the AVR's microseconds), so the state keeps sets of them (select_dt) and
-// this runs only for a dt whose slot holds another's (on AVR as assembly, fx_avr_dt_changed, ~340 cycles
-// against ~520 for this C++).
+// this runs only for a dt whose slot holds another's (on AVR as assembly,
+// fx_avr_dt_changed, ~340 cycles against ~520 for this C++).
 FX_INLINE uint32_t shr_u32(uint32_t x, uint8_t n) {
   for (; n >= 8; n = static_cast<uint8_t>(n - 8)) x >>= 8;
   for (; n; --n) x >>= 1;
